@@ -1,0 +1,87 @@
+"""`hg guide`: run precise hand-guiding."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import typer
+
+from hgcli.cli import common
+
+
+def guide(
+    robot: str = common.ROBOT,
+    wrench: str = common.WRENCH,
+    tool: str = common.TOOL,
+    operator: str = typer.Option(
+        None, "--operator",
+        help="Simulated operator scenario (configs/scenarios/ name or file): paper, tilt, spin, "
+             "hands-off; default paper on the simulator; 'none' for no operator."),
+    config: Path = typer.Option(
+        None, "--config",
+        help="Guide config TOML (dead-bands, limits, hold); default configs/guide-<wrench>.toml "
+             "or configs/guide.toml."),
+    mode: str = typer.Option(
+        None, "--mode", help="precision (the paper's motion groups), exclusive (one group at a "
+                             "time) or free (plain 6-axis admittance, the baseline)."),
+    rate: float = typer.Option(None, "--rate", help="Control rate [Hz] (default 1000)."),
+    duration: float = typer.Option(
+        None, "--duration", help="Stop after this many seconds of robot time; default: when the "
+                                 "scenario ends (simulator) or Ctrl-C."),
+    viewer: bool = typer.Option(
+        False, "--viewer", help="Open MuJoCo's viewer and guide the tool with the mouse "
+                                "(double-click the tool, Ctrl + right-drag)."),
+    robot_config: Path = common.ROBOT_CONFIG,
+    wrench_config: Path = common.WRENCH_CONFIG,
+    out: Path = common.OUT,
+    seed: int = common.SEED,
+) -> None:
+    """Hand-guide the robot: the tool moves along one base axis, tilts or spins, as pushed.
+
+    Writes RUN/recording.csv (every control tick, docs/recording-format.md) and
+    RUN/summary.json, and prints the summary: duration, distance moved and the largest
+    deviation off the guided axis.
+    """
+    from hgcli import session
+    from hgcli.guiding import GuideRequest, run_guide
+
+    cfg_path = config or common.default_guide_config(wrench)
+    guide_cfg = session.load_guide_config(cfg_path, {"mode": mode, "rate_hz": rate})
+    scenario = None if viewer else common.default_scenario(robot, operator)
+    robot_options = session.options_from(robot_config)
+    if viewer:
+        robot_options["viewer"] = True
+    req = GuideRequest(
+        robot=robot, wrench=wrench, tool=session.load_tool(tool), guide=guide_cfg,
+        scenario=scenario, duration=duration, robot_options=robot_options,
+        wrench_options=session.options_from(wrench_config), out=common.run_dir(out, "guide"),
+        seed=seed,
+    )
+    summary = run_guide(req)
+    typer.echo(format_summary(summary))
+    if not summary["ok"]:
+        raise typer.Exit(1)
+
+
+def format_summary(s: dict) -> str:
+    lines = [
+        f"run: {s['run_dir']}",
+        f"ended: {s['reason']}",
+        f"duration: {s['duration_s']:.3f} s  ({s['ticks']} ticks at {s['rate_hz']:g} Hz, "
+        f"tick compute median {s['tick_compute_median_us']:.0f} us, "
+        f"p99 {s['tick_compute_p99_us']:.0f} us)",
+        f"moved: {s['path_length_mm']:.2f} mm along the path, net "
+        f"[{', '.join(f'{v:+.2f}' for v in s['displacement_mm'])}] mm (x, y, z)",
+        f"main axis: {s['main_axis']};  max deviation off it: "
+        + ", ".join(f"{a} {v:.4f} mm" for a, v in s["max_cross_deviation_mm"].items()),
+        f"max orientation change: {s['max_rotation_deg']:.4f} deg",
+        f"recording: {s['recording']}",
+    ]
+    if s.get("events"):
+        lines.append(f"events: {len(s['events'])} ({', '.join(e for _, e in s['events'][:5])})")
+    return "\n".join(lines)
+
+
+def write_summary(path: Path, summary: dict) -> None:
+    path.write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")

@@ -1,0 +1,271 @@
+"""One tick of precise hand-guiding: wrench in, joint position command out.
+
+The stages, each a pure function of its own module:
+
+1. gravity compensation, eq. (1)-(3), (5)-(6) (``compensation``);
+2. the hand moment taken about the grip point, so a push on the handle is not read as a moment;
+3. the motion groups, eq. (4), (7)-(11) (``groups``), or a plain 6-axis admittance (FREE mode);
+4. the dead-band admittance law, eq. (18)-(19) (``admittance``), then the TCP speed cap and a
+   bounded acceleration;
+5. pose hold: the commanded twist moves a reference pose; every direction is pulled back to that
+   reference by feedback from the measured TCP, so axes that are not guided stay locked and the
+   joint elasticity and integration error do not accumulate (gain 0 gives the paper's open loop);
+6. eq. (21) with singularity-adaptive damping, joint speed limits and joint-range margins
+   (``ik``), integrated to the joint position command;
+7. optionally, the elastic deflection that the measured wrench causes, K^-1 J^T w, added to the
+   command (feed-forward of the joint elasticity).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from enum import Enum
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from hgcli.core import admittance, compensation, groups, ik
+from hgcli.core.snapshot import KinematicsSnapshot
+from hgcli.core.spatial import Twist, Wrench, exp_so3, log_so3, shift_moment
+
+Array = NDArray[np.float64]
+
+
+class Mode(str, Enum):
+    """How the hand wrench chooses the motion."""
+
+    PRECISION = "precision"  # the paper: one base axis + (tilt or spin), eq. (4), (11)
+    EXCLUSIVE = "exclusive"  # one of the three groups at a time, priority spin > tilt > translate
+    FREE = "free"  # conventional 6-axis admittance, every axis moves with its component
+
+
+@dataclass(frozen=True)
+class Deadband:
+    """Eq. (18)/(19) parameters: threshold f_r [N] or tau_r [N·m]; damping b or beta."""
+
+    threshold: float
+    damping: float
+
+
+@dataclass(frozen=True)
+class ControlParams:
+    """Everything the control law needs besides its inputs. Units are SI throughout."""
+
+    dt: float
+    tool: compensation.ToolParameters
+    translation: Deadband
+    rotation: Deadband
+    q_min: Array
+    q_max: Array
+    qdot_max: Array
+    grip_in_sensor: Array = field(default_factory=lambda: np.zeros(3))
+    mode: Mode = Mode.PRECISION
+    hysteresis: float = 0.0
+    hold_gain_linear: float = 0.0  # [1/s]
+    hold_gain_angular: float = 0.0  # [1/s]
+    max_tcp_speed: float = 0.25  # [m/s], ISO 10218-1 reduced speed
+    max_tcp_angular_speed: float = 1.0  # [rad/s]
+    max_linear_acceleration: float = np.inf  # [m/s^2]
+    max_angular_acceleration: float = np.inf  # [rad/s^2]
+    soft_margin: float = np.deg2rad(10.0)  # [rad]
+    hard_margin: float = np.deg2rad(2.0)  # [rad]
+    sigma_threshold: float = 0.04
+    max_damping: float = 0.04
+    joint_stiffness: Array | None = None  # [N·m/rad]; None: no deflection feed-forward
+    feedforward_cutoff_hz: float = 2.0  # low-pass of the wrench the feed-forward uses
+    axis_mask: Array = field(default_factory=lambda: np.ones(6))  # 1 free, 0 locked
+    axis_mask_in_tool: bool = False  # mask given in the TCP frame instead of the base frame
+
+
+@dataclass(frozen=True)
+class ControlState:
+    """What the control law carries from one tick to the next.
+
+    Attributes:
+        q_cmd: the integrated joint command without deflection feed-forward [rad].
+        p_ref, R_ref: the reference TCP pose the hold feedback pulls towards (base frame).
+        twist: the admittance twist of the previous tick, after limits [m/s, rad/s].
+        axis: the translation axis selected at the previous tick (-1 none).
+        rotation: the rotation group selected at the previous tick.
+    """
+
+    q_cmd: Array
+    p_ref: Array
+    R_ref: Array
+    twist: Array
+    axis: int = groups.NO_AXIS
+    rotation: groups.Rotation = groups.Rotation.NONE
+    ff_wrench: Array | None = None  # low-passed wrench (sensor frame, bias removed)
+
+
+class StepResult(NamedTuple):
+    """Everything one tick computed; the loop records it."""
+
+    state: ControlState
+    q_command: Array  # what is sent to the robot [rad]
+    hand_in_sensor: Wrench  # compensated wrench, moment about the sensor origin
+    force_cmd_base: Array  # eq. (4) [N]
+    moment_cmd_base: Array  # eq. (11) [N·m], about the grip point
+    twist: Twist  # the commanded twist incl. hold correction [m/s, rad/s]
+    axis: int
+    rotation: groups.Rotation
+    sigma_min: float
+    damping: float
+    speed_scale: float
+
+
+def deflection(kin: KinematicsSnapshot, wrench_in_sensor: Array, stiffness: Array) -> Array:
+    """Joint deflection [rad] a wrench on the sensor causes on joints of stiffness K [N·m/rad].
+
+    The servo settles where K (q_c - q) + J^T w = 0, so q - q_c = K^-1 J^T w, with w the wrench
+    the tool exerts on the flange (at the sensor origin, moved here to the TCP).
+    """
+    R = kin.R_base_sensor
+    at_sensor = Wrench(R @ wrench_in_sensor[:3], R @ wrench_in_sensor[3:])
+    at_tcp = shift_moment(at_sensor, kin.p_base_tcp - kin.p_base_sensor)
+    return (kin.J_base_tcp.T @ at_tcp.as_array()) / stiffness
+
+
+def _unbiased(wrench_in_sensor: Wrench, params: ControlParams) -> Array:
+    return np.concatenate([wrench_in_sensor.force - params.tool.force_bias,
+                           wrench_in_sensor.torque - params.tool.torque_bias])
+
+
+def initial_state(
+    kin: KinematicsSnapshot,
+    q_commanded: Array | None = None,
+    params: ControlParams | None = None,
+    wrench_in_sensor: Wrench | None = None,
+) -> ControlState:
+    """Start holding the pose the robot is measured at, without a jump of the command.
+
+    Args:
+        kin: kinematics at the measured joint positions.
+        q_commanded: the command the robot is executing now (default: the measured q).
+        params, wrench_in_sensor: when the deflection feed-forward is on, the first command
+            must still equal ``q_commanded``: the integrated command starts offset by it.
+    """
+    q_cmd = (kin.q if q_commanded is None else np.asarray(q_commanded, dtype=float)).copy()
+    ff = None
+    if params is not None and params.joint_stiffness is not None and wrench_in_sensor is not None:
+        ff = _unbiased(wrench_in_sensor, params)
+        q_cmd = q_cmd + deflection(kin, ff, params.joint_stiffness)
+    return ControlState(
+        q_cmd=q_cmd, p_ref=kin.p_base_tcp.copy(), R_ref=kin.R_base_tcp.copy(),
+        twist=np.zeros(6), ff_wrench=ff,
+    )
+
+
+def _mask_matrix(params: ControlParams, R_base_tcp: Array) -> tuple[Array, Array]:
+    lin, ang = np.diag(params.axis_mask[:3]), np.diag(params.axis_mask[3:])
+    if params.axis_mask_in_tool:
+        return R_base_tcp @ lin @ R_base_tcp.T, R_base_tcp @ ang @ R_base_tcp.T
+    return lin, ang
+
+
+def select_motion(
+    force_base: Array, moment_sensor: Array, R_base_sensor: Array, params: ControlParams,
+    previous: ControlState,
+) -> tuple[groups.TranslationCommand, groups.RotationCommand]:
+    """Stage 3: the force and moment commands of the chosen mode (base frame)."""
+    if params.mode is Mode.FREE:
+        moment_base = R_base_sensor @ moment_sensor
+        return (groups.TranslationCommand(force_base, groups.NO_AXIS),
+                groups.RotationCommand(moment_base, groups.Rotation.NONE))
+    trans = groups.select_translation(force_base, previous.axis, params.hysteresis)
+    m_xy, m_z = groups.split_moment(moment_sensor, R_base_sensor)
+    rot = groups.select_rotation(m_xy, m_z, previous.rotation, params.hysteresis)
+    if params.mode is Mode.EXCLUSIVE:
+        # Priority spin > tilt > translation, each only if above its threshold.
+        if rot.group != groups.Rotation.NONE and np.linalg.norm(rot.moment) > params.rotation.threshold:
+            trans = groups.TranslationCommand(np.zeros(3), groups.NO_AXIS)
+        else:
+            rot = groups.RotationCommand(np.zeros(3), groups.Rotation.NONE)
+    return trans, rot
+
+
+def step(
+    state: ControlState,
+    wrench_in_sensor: Wrench,
+    kin: KinematicsSnapshot,
+    params: ControlParams,
+    kin_feedback: KinematicsSnapshot | None = None,
+) -> StepResult:
+    """One control tick.
+
+    Args:
+        state: the state returned by the previous tick (or :func:`initial_state`).
+        wrench_in_sensor: the raw F/T reading in the sensor frame [N, N·m].
+        kin: kinematics at the measured joint positions (compensation and Jacobian).
+        params: the control parameters.
+        kin_feedback: kinematics of the pose the hold feedback compares with the reference;
+            defaults to ``kin`` (the measured TCP).
+    """
+    dt = params.dt
+    fb = kin if kin_feedback is None else kin_feedback
+
+    # 1-2: hand wrench, moment about the grip point.
+    hand = compensation.hand_wrench_in_sensor(wrench_in_sensor, kin.R_base_sensor, params.tool)
+    at_grip = shift_moment(hand, params.grip_in_sensor)
+    force_base = compensation.to_base(kin.R_base_sensor, at_grip.force)
+    lin_mask, ang_mask = _mask_matrix(params, kin.R_base_tcp)
+    force_base = lin_mask @ force_base
+    moment_sensor = kin.R_base_sensor.T @ (ang_mask @ (kin.R_base_sensor @ at_grip.torque))
+
+    # 3: motion groups.
+    trans, rot = select_motion(force_base, moment_sensor, kin.R_base_sensor, params, state)
+
+    # 4: dead-band admittance, eq. (18)-(20), then speed cap and bounded acceleration.
+    v = admittance.deadband_velocity(trans.force, params.translation.threshold,
+                                     params.translation.damping)
+    w = admittance.deadband_velocity(rot.moment, params.rotation.threshold, params.rotation.damping)
+    v = ik.clamp_norm(v, params.max_tcp_speed)
+    w = ik.clamp_norm(w, params.max_tcp_angular_speed)
+    v = ik.rate_limit(v, state.twist[:3], params.max_linear_acceleration * dt)
+    w = ik.rate_limit(w, state.twist[3:], params.max_angular_acceleration * dt)
+
+    # 5: pose hold towards the reference, which the admittance twist moves.
+    p_err = state.p_ref - fb.p_base_tcp
+    r_err = log_so3(state.R_ref @ fb.R_base_tcp.T)
+    twist = np.concatenate([v + params.hold_gain_linear * p_err,
+                            w + params.hold_gain_angular * r_err])
+
+    # 6: eq. (21), limits, integration.
+    sol = ik.damped_pseudo_inverse(kin.J_base_tcp, twist, params.sigma_threshold,
+                                   params.max_damping)
+    scale = min(
+        ik.speed_scale(sol.qdot, params.qdot_max),
+        ik.limit_margin_scale(state.q_cmd, sol.qdot, params.q_min, params.q_max, params.qdot_max,
+                              params.soft_margin, params.hard_margin),
+    )
+    qdot = sol.qdot * scale
+    q_cmd = state.q_cmd + qdot * dt
+    # The reference moves only as far as the robot was allowed to move.
+    p_ref = state.p_ref + v * scale * dt
+    R_ref = exp_so3(w * scale * dt) @ state.R_ref
+
+    # 7: elastic deflection feed-forward, from a low-passed wrench (the tool's inertial
+    # reaction is fast; cancelling it with the loop's delay would destabilise the servo).
+    q_command = q_cmd
+    ff = state.ff_wrench
+    if params.joint_stiffness is not None:
+        w_now = _unbiased(wrench_in_sensor, params)
+        alpha = 1.0 - np.exp(-2.0 * np.pi * params.feedforward_cutoff_hz * dt)
+        ff = w_now if ff is None else ff + alpha * (w_now - ff)
+        q_command = q_cmd - deflection(kin, ff, params.joint_stiffness)
+
+    new_state = replace(state, q_cmd=q_cmd, p_ref=p_ref, R_ref=R_ref,
+                        twist=np.concatenate([v * scale, w * scale]),
+                        axis=trans.axis, rotation=rot.group, ff_wrench=ff)
+    return StepResult(
+        state=new_state, q_command=q_command, hand_in_sensor=hand,
+        force_cmd_base=trans.force, moment_cmd_base=rot.moment,
+        twist=Twist(twist[:3] * scale, twist[3:] * scale), axis=trans.axis, rotation=rot.group,
+        sigma_min=sol.sigma_min, damping=sol.damping, speed_scale=scale,
+    )
+
+
+def hold(state: ControlState) -> ControlState:
+    """The state of a robot told to hold still: zero twist, same command."""
+    return replace(state, twist=np.zeros(6), axis=groups.NO_AXIS, rotation=groups.Rotation.NONE)

@@ -1,0 +1,104 @@
+"""From the end-effector twist to joint motion: eq. (21) and the limits around it.
+
+The paper maps the twist through the pseudo-inverse of the Jacobian, q_dot = J^+ x_dot (eq. (21)),
+and integrates it (its Fig. 4). Near a singularity the plain pseudo-inverse demands unbounded
+joint speeds, so the inverse is damped (damped least squares) with a damping that is zero away
+from singularities and grows as the smallest singular value falls below ``sigma_threshold``.
+The result is then scaled uniformly (direction kept) to respect the joint speed limits and the
+joint-range margins.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+
+
+class JointVelocity(NamedTuple):
+    """Result of :func:`damped_pseudo_inverse`.
+
+    Attributes:
+        qdot: joint velocities [rad/s].
+        sigma_min: the smallest singular value of J (a distance to singularity).
+        damping: the damping lambda used [same unit as sigma].
+    """
+
+    qdot: Array
+    sigma_min: float
+    damping: float
+
+
+def adaptive_damping(sigma_min: float, sigma_threshold: float, max_damping: float) -> float:
+    """lambda = max_damping * sqrt(1 - (sigma_min / sigma_threshold)^2) below the threshold, else 0."""
+    if sigma_min >= sigma_threshold or sigma_threshold <= 0.0:
+        return 0.0
+    return max_damping * float(np.sqrt(1.0 - (sigma_min / sigma_threshold) ** 2))
+
+
+def damped_pseudo_inverse(
+    J: Array, twist: Array, sigma_threshold: float = 0.04, max_damping: float = 0.04
+) -> JointVelocity:
+    """Eq. (21), q_dot = J^+ x_dot, with singularity-adaptive damping.
+
+    q_dot = V diag(s_i / (s_i^2 + lambda^2)) U^T x_dot; with lambda = 0 this is exactly the
+    Moore-Penrose pseudo-inverse of eq. (21).
+
+    Args:
+        J: the 6 x n Jacobian (linear rows first, base frame, at the TCP).
+        twist: the 6-vector [v; omega] [m/s, rad/s] (eq. (20)).
+        sigma_threshold: below this smallest singular value, damping starts.
+        max_damping: the damping at the singularity itself.
+    """
+    U, s, Vt = np.linalg.svd(J, full_matrices=False)
+    sigma_min = float(s[-1])
+    lam = adaptive_damping(sigma_min, sigma_threshold, max_damping)
+    gains = s / (s * s + lam * lam)
+    qdot = Vt.T @ (gains * (U.T @ twist))
+    return JointVelocity(qdot, sigma_min, lam)
+
+
+def speed_scale(qdot: Array, qdot_max: Array) -> float:
+    """The largest factor in (0, 1] with |factor * qdot_i| <= qdot_max_i for every joint."""
+    with np.errstate(divide="ignore"):
+        ratios = np.where(np.abs(qdot) > 0.0, qdot_max / np.abs(qdot), np.inf)
+    return float(min(1.0, ratios.min()))
+
+
+def limit_margin_scale(
+    q: Array, qdot: Array, q_min: Array, q_max: Array, qdot_max: Array,
+    soft_margin: float, hard_margin: float,
+) -> float:
+    """A factor in [0, 1] that slows motion towards a joint limit: the haptic cue near limits.
+
+    Within ``soft_margin`` [rad] of a limit, the speed allowed towards it falls linearly from the
+    joint's speed limit to zero at ``hard_margin`` [rad], so the limit is never crossed. Motion
+    away from the limit is not slowed. The whole q_dot is scaled (the TCP keeps its direction):
+    the operator feels the damping rise.
+    """
+    scale = 1.0
+    for i in range(len(q)):
+        if qdot[i] > 0.0:
+            distance = q_max[i] - q[i]
+        elif qdot[i] < 0.0:
+            distance = q[i] - q_min[i]
+        else:
+            continue
+        span = max(soft_margin - hard_margin, 1e-9)
+        allowed = qdot_max[i] * float(np.clip((distance - hard_margin) / span, 0.0, 1.0))
+        scale = min(scale, allowed / abs(qdot[i]))
+    return max(scale, 0.0)
+
+
+def clamp_norm(v: Array, limit: float) -> Array:
+    """``v`` scaled down to norm ``limit`` if it is longer."""
+    n = float(np.linalg.norm(v))
+    return v if n <= limit or n == 0.0 else v * (limit / n)
+
+
+def rate_limit(target: Array, previous: Array, max_step: float) -> Array:
+    """Move from ``previous`` towards ``target`` by at most ``max_step`` (Euclidean)."""
+    return previous + clamp_norm(target - previous, max_step)

@@ -1,0 +1,102 @@
+"""Running `hg guide` as a library call: assemble, run the loop, record, summarize."""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hgcli import loop, session
+from hgcli.config import GuideConfig, ToolConfig
+from hgcli.core import pathstats
+from hgcli.plugin_api import PluginContext, RobotState
+from hgcli.recording import read_recording
+from hgcli.sinks import RecordingSink
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class GuideRequest:
+    robot: str
+    wrench: str
+    tool: ToolConfig
+    guide: GuideConfig
+    out: Path
+    scenario: Path | None = None
+    duration: float | None = None
+    robot_options: dict[str, Any] = field(default_factory=dict)
+    wrench_options: dict[str, Any] = field(default_factory=dict)
+    seed: int = 0
+    extra_sinks: list[loop.Sink] = field(default_factory=list)
+
+
+def run_guide(req: GuideRequest) -> dict[str, Any]:
+    """Run hand-guiding; returns the summary (also written to ``summary.json``)."""
+    context = PluginContext(tool=req.tool, period=1.0 / req.guide.rate_hz, seed=req.seed,
+                            scenario=req.scenario, output_dir=req.out)
+    plugins = session.make_plugins(req.robot, req.wrench, context, req.robot_options,
+                                   req.wrench_options)
+    robot, source = plugins.robot, plugins.source
+    kinematics = session.make_kinematics(req.tool, robot.model_path)
+    params = session.control_params(req.guide, req.tool, session.joint_limits(robot))
+    meta = {
+        "command": "guide",
+        "created": _dt.datetime.now(_dt.timezone.utc).isoformat(),
+        "robot": req.robot, "wrench": req.wrench, "scenario": req.scenario,
+        "seed": req.seed, "rate_hz": req.guide.rate_hz,
+        "tool": req.tool.model_dump(), "guide": req.guide.model_dump(),
+        "robot_options": req.robot_options, "wrench_options": req.wrench_options,
+    }
+    recording_path = req.out / "recording.csv"
+    sink = RecordingSink(recording_path, meta)
+    sinks: list[loop.Sink] = [sink, *req.extra_sinks]
+
+    def should_stop(state: RobotState) -> str | None:
+        if req.duration is not None and state.time >= req.duration:
+            return f"duration {req.duration:g} s reached"
+        return robot.finished
+
+    try:
+        with robot, source:
+            outcome = loop.run(robot, source, kinematics, params, sinks, should_stop,
+                               feedback=req.guide.hold.feedback)
+            status = {"robot": robot.status(), "wrench": source.status()}
+    finally:
+        for s in sinks:
+            s.close()
+    summary = summarize_run(recording_path, outcome, req.guide.rate_hz)
+    summary["status"] = status
+    (req.out / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n",
+                                          encoding="utf-8")
+    return summary
+
+
+def summarize_run(recording_path: Path, outcome: loop.RunOutcome, rate_hz: float) -> dict[str, Any]:
+    rec = read_recording(recording_path)
+    ps = pathstats.summarize(rec.time, rec.tcp_position, rec.tcp_quaternion)
+    compute = rec["tick_compute"] if len(rec) else np.zeros(1)
+    axes = "xyz"
+    return {
+        "ok": outcome.ok,
+        "reason": outcome.reason,
+        "run_dir": str(recording_path.parent),
+        "recording": str(recording_path),
+        "ticks": outcome.ticks,
+        "rate_hz": rate_hz,
+        "duration_s": ps.duration,
+        "path_length_mm": ps.path_length * 1e3,
+        "displacement_mm": (ps.displacement * 1e3).tolist(),
+        "main_axis": axes[ps.main_axis],
+        "max_cross_deviation_mm": {axes[i]: float(ps.max_cross_deviation[i] * 1e3)
+                                   for i in range(3) if i != ps.main_axis},
+        "max_rotation_deg": float(np.degrees(ps.max_rotation)),
+        "tick_compute_median_us": float(np.median(compute) * 1e6),
+        "tick_compute_p99_us": float(np.percentile(compute, 99) * 1e6),
+        "events": outcome.events,
+    }

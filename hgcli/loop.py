@@ -1,0 +1,125 @@
+"""The control loop: the one place where a driver, a wrench source, the control law and the
+sinks (recording, viewer) meet."""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import NamedTuple, Protocol
+
+import numpy as np
+
+from hgcli.core import controller
+from hgcli.core.snapshot import KinematicsSnapshot
+from hgcli.errors import DriverError, HgError, WrenchSourceError
+from hgcli.kinematics import Kinematics
+from hgcli.plugin_api import RobotDriver, RobotState, WrenchSample, WrenchSource
+
+log = logging.getLogger(__name__)
+
+
+class Tick(NamedTuple):
+    """Everything one control tick saw and did; sinks receive it."""
+
+    index: int
+    state: RobotState
+    kin: KinematicsSnapshot
+    sample: WrenchSample
+    result: controller.StepResult
+    compute_s: float  # wall time from reading the robot to sending the command [s]
+    period_s: float  # wall time since the previous tick started [s]
+
+
+class Sink(Protocol):
+    def write(self, tick: Tick) -> None: ...
+
+    def close(self) -> None: ...
+
+
+@dataclass
+class RunOutcome:
+    """How a run ended."""
+
+    reason: str
+    ok: bool
+    ticks: int
+    first: Tick | None = None
+    last: Tick | None = None
+    events: list[tuple[float, str]] = field(default_factory=list)
+
+
+def run(
+    robot: RobotDriver,
+    source: WrenchSource,
+    kinematics: Kinematics,
+    params: controller.ControlParams,
+    sinks: Sequence[Sink] = (),
+    should_stop: Callable[[RobotState], str | None] = lambda state: None,
+    feedback: str = "measured",
+) -> RunOutcome:
+    """Run hand-guiding until ``should_stop`` names a reason, a plugin fails, or Ctrl-C.
+
+    The robot and the source must be open. On any failure the robot is told to hold the last
+    command it was sent, and the reason is returned (not raised): the recording is kept.
+    """
+    source.bind(robot)
+    state = robot.read()
+    kin = kinematics.compute(state.q)
+    try:
+        first_sample = source.read(state, kin)
+    except WrenchSourceError as err:
+        return RunOutcome(reason=f"wrench source: {err}", ok=False, ticks=0)
+    cstate = controller.initial_state(kin, state.q_commanded, params, first_sample.wrench)
+    last_command = (kin.q if state.q_commanded is None else state.q_commanded).copy()
+    outcome = RunOutcome(reason="", ok=True, ticks=0)
+    previous_start = time.perf_counter()
+    index = 0
+    try:
+        while True:
+            if index > 0:
+                state = robot.read()
+            start = time.perf_counter()
+            if index > 0:
+                kin = kinematics.compute(state.q)
+            reason = should_stop(state)
+            if reason:
+                outcome.reason = reason
+                break
+            try:
+                sample = source.read(state, kin)
+            except WrenchSourceError as err:
+                robot.hold(last_command)
+                outcome.reason, outcome.ok = f"wrench source: {err}", False
+                break
+            kin_fb = kinematics.compute(cstate.q_cmd) if feedback == "commanded" else None
+            result = controller.step(cstate, sample.wrench, kin, params, kin_fb)
+            if not np.all(np.isfinite(result.q_command)):
+                robot.hold(last_command)
+                outcome.reason, outcome.ok = "control law produced a non-finite command", False
+                break
+            robot.command(result.q_command)
+            last_command = result.q_command
+            cstate = result.state
+            done = time.perf_counter()
+            tick = Tick(index, state, kin, sample, result, done - start, start - previous_start)
+            previous_start = start
+            for sink in sinks:
+                sink.write(tick)
+            for ev in state.events:
+                outcome.events.append((state.time, ev))
+            if outcome.first is None:
+                outcome.first = tick
+            outcome.last = tick
+            index += 1
+    except DriverError as err:
+        outcome.reason, outcome.ok = f"robot: {err}", False
+    except KeyboardInterrupt:
+        try:
+            robot.hold(last_command)
+        except HgError:
+            pass
+        outcome.reason, outcome.ok = "interrupted (Ctrl-C)", True
+    outcome.ticks = index
+    return outcome

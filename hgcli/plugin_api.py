@@ -1,0 +1,198 @@
+"""The two plugin interfaces: a robot driver and a wrench source.
+
+A plugin is a class registered under an entry point (``hgcli.robots`` or
+``hgcli.wrench_sources``); see ``hgcli.registry``. Each class declares its pydantic ``Config``
+(``extra="forbid"``); the core validates the options against it before constructing the plugin.
+The base classes own the life cycle (``with plugin:`` opens and closes it exactly once); plugins
+fill the narrow hooks ``_open``, ``_close`` and the abstract methods.
+"""
+
+from __future__ import annotations
+
+import logging
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, ClassVar, NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+from pydantic import BaseModel, ConfigDict
+
+from hgcli.config import ToolConfig, validate
+from hgcli.core.snapshot import KinematicsSnapshot
+from hgcli.core.spatial import Wrench
+from hgcli.errors import HgError
+
+log = logging.getLogger(__name__)
+
+Array = NDArray[np.float64]
+
+
+class NoOptions(BaseModel):
+    """The config of a plugin without options."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+@dataclass(frozen=True)
+class PluginContext:
+    """What the core tells every plugin about the run.
+
+    Attributes:
+        tool: the tool config `hg guide` compensates (the sim uses it for its physics tool
+            unless its own config names another).
+        period: control period [s].
+        seed: seed for any randomness (noise), so runs are reproducible.
+        scenario: a scenario file for a simulated operator (sim only), or None.
+        output_dir: the run's output folder, or None.
+        extras: free-form values a command passes to its plugins.
+    """
+
+    tool: ToolConfig
+    period: float = 0.001
+    seed: int = 0
+    scenario: Path | None = None
+    output_dir: Path | None = None
+    extras: dict[str, Any] = field(default_factory=dict)
+
+
+class RobotState(NamedTuple):
+    """What a robot reports each control tick.
+
+    Attributes:
+        time: the robot's clock [s] (simulated time for the simulation).
+        q: measured joint positions [rad].
+        tau_measured: measured joint torques [N·m].
+        tau_external: external joint torques [N·m]: measured minus the arm's own model,
+            tool not included, the generalized forces external wrenches exert on the joints.
+        events: names of operator events since the last tick (e.g. "record" from a scenario).
+        q_commanded: the joint command the robot is executing (FRI: the ipo position), if known.
+    """
+
+    time: float
+    q: Array
+    tau_measured: Array
+    tau_external: Array
+    events: tuple[str, ...] = ()
+    q_commanded: Array | None = None
+
+
+class WrenchSample(NamedTuple):
+    """A wrench in the sensor frame (tool on sensor, moment about the sensor origin)."""
+
+    wrench: Wrench
+    time: float
+    fresh: bool = True  # False when the source repeated its last sample
+
+
+class _Lifecycle(ABC):
+    """Opened/closed state shared by both plugin kinds."""
+
+    name: ClassVar[str] = "?"
+    Config: ClassVar[type[BaseModel]] = NoOptions
+
+    def __init__(self, config: BaseModel, context: PluginContext) -> None:
+        self.config = config
+        self.context = context
+        self._opened = False
+
+    @classmethod
+    def from_options(cls, options: dict[str, Any], context: PluginContext):  # type: ignore[no-untyped-def]
+        """Validate ``options`` against the plugin's ``Config`` and construct it."""
+        return cls(validate(cls.Config, options, f"{cls.name} options"), context)
+
+    @property
+    def is_open(self) -> bool:
+        return self._opened
+
+    def open(self) -> None:
+        if self._opened:
+            raise HgError(f"{self.name} is already open")
+        self._open()
+        self._opened = True
+
+    def close(self) -> None:
+        if self._opened:
+            self._opened = False
+            self._close()
+
+    def __enter__(self):  # type: ignore[no-untyped-def]
+        self.open()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def _open(self) -> None:  # noqa: B027 - optional hook
+        """Connect. Raise an :class:`HgError` subclass on failure."""
+
+    def _close(self) -> None:  # noqa: B027 - optional hook
+        """Release everything; must not raise."""
+
+
+class RobotDriver(_Lifecycle):
+    """A robot that takes joint position commands at a fixed period."""
+
+    #: The MJCF of the arm (kinematics, limits). None: the shipped iiwa 7 R800.
+    model_path: Path | None = None
+
+    @abstractmethod
+    def read(self) -> RobotState:
+        """Wait for the next control tick and return the measured state.
+
+        Raises:
+            DriverError: the connection was lost or the robot left the commanding state.
+        """
+
+    @abstractmethod
+    def command(self, q: Array) -> None:
+        """Send the joint position command for this tick [rad]."""
+
+    def hold(self, q: Array) -> None:
+        """Hold still at the joint command ``q`` [rad] (the last one sent). The default sends it.
+
+        Drivers of real robots keep sending it until closed.
+        """
+        self.command(q)
+
+    @property
+    def finished(self) -> str | None:
+        """A reason the robot's own session has ended (e.g. a scenario is over), or None."""
+        return None
+
+    @abstractmethod
+    def last_state(self) -> RobotState:
+        """The state returned by the last :meth:`read` (or the initial one)."""
+
+    def flange_wrench(self) -> WrenchSample:
+        """The robot's own flange F/T sensor, if it has one."""
+        raise HgError(f"robot {self.name!r} has no flange force/torque sensor; "
+                      "choose another wrench source (hg plugins)")
+
+    def status(self) -> dict[str, Any]:
+        """Counters and facts for the run summary."""
+        return {}
+
+
+class WrenchSource(_Lifecycle):
+    """Where the wrench at the flange comes from."""
+
+    def bind(self, robot: RobotDriver) -> None:
+        """Called once, after both are open, before the first read."""
+        self.robot = robot
+
+    @abstractmethod
+    def read(self, state: RobotState, kin: KinematicsSnapshot) -> WrenchSample:
+        """The newest wrench in the sensor frame of the tool config.
+
+        Args:
+            state: this tick's robot state.
+            kin: kinematics at the measured joint positions.
+
+        Raises:
+            WrenchSourceError: the source stopped, or its sample is not finite.
+        """
+
+    def status(self) -> dict[str, Any]:
+        return {}

@@ -1,0 +1,176 @@
+"""The run recording: a columnar CSV file that `hg evaluate` reads.
+
+Format (``recording.csv``, documented in ``docs/recording-format.md``):
+
+- line 1: ``# hgcli-recording v1 `` followed by a JSON object of metadata (tool, config, robot,
+  wrench source, rate, start time);
+- line 2: the comma-separated column names (:data:`COLUMNS`);
+- then one row per control tick, every value a float written with 17 significant digits.
+
+Rows are appended in blocks and flushed, so a run that is killed keeps all but its last block;
+a reader drops an incomplete last line with a warning.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import logging
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from hgcli.errors import RecordingError
+
+log = logging.getLogger(__name__)
+
+MAGIC = "# hgcli-recording"
+VERSION = 1
+
+_J = [f"{i}" for i in range(1, 8)]
+_W = ["fx", "fy", "fz", "tx", "ty", "tz"]
+COLUMNS: tuple[str, ...] = tuple(
+    ["t", "tick_compute", "tick_period"]
+    + [f"q_meas_{j}" for j in _J]
+    + [f"q_cmd_{j}" for j in _J]
+    + ["tcp_x", "tcp_y", "tcp_z", "tcp_qw", "tcp_qx", "tcp_qy", "tcp_qz"]
+    + [f"raw_{c}" for c in _W]
+    + [f"hand_{c}" for c in _W]
+    + ["hand_base_fx", "hand_base_fy", "hand_base_fz", "hand_base_tx", "hand_base_ty",
+       "hand_base_tz"]
+    + ["axis", "rotation", "vx", "vy", "vz", "wx", "wy", "wz"]
+    + ["sigma_min", "speed_scale", "wrench_fresh", "event_record"]
+)
+INDEX = {name: i for i, name in enumerate(COLUMNS)}
+
+
+class RecordingWriter:
+    """Appends rows to a recording; flushes every ``block`` rows and on close."""
+
+    def __init__(self, path: Path, meta: dict[str, Any], block: int = 250) -> None:
+        self.path = path
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self._fh = open(path, "w", encoding="utf-8", newline="\n")  # noqa: SIM115
+        self._fh.write(f"{MAGIC} v{VERSION} {json.dumps(meta, default=_jsonable)}\n")
+        self._fh.write(",".join(COLUMNS) + "\n")
+        self._fh.flush()
+        self._rows: list[NDArray[np.float64]] = []
+        self._block = block
+        self.count = 0
+
+    def write(self, row: NDArray[np.float64]) -> None:
+        self._rows.append(row)
+        self.count += 1
+        if len(self._rows) >= self._block:
+            self.flush()
+
+    def flush(self) -> None:
+        if self._rows:
+            buf = io.StringIO()
+            np.savetxt(buf, np.vstack(self._rows), fmt="%.17g", delimiter=",")
+            self._fh.write(buf.getvalue())
+            self._rows.clear()
+        self._fh.flush()
+
+    def close(self) -> None:
+        if not self._fh.closed:
+            self.flush()
+            self._fh.close()
+
+    def __enter__(self) -> RecordingWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, (np.floating, np.integer)):
+        return value.item()
+    if isinstance(value, Path):
+        return str(value)
+    return str(value)
+
+
+@dataclass(frozen=True)
+class Recording:
+    """A recording read back: metadata and one array per column."""
+
+    path: Path
+    meta: dict[str, Any]
+    data: NDArray[np.float64]  # rows x columns
+    columns: tuple[str, ...]
+
+    def __getitem__(self, name: str) -> NDArray[np.float64]:
+        try:
+            return self.data[:, self.columns.index(name)]
+        except ValueError:
+            raise RecordingError(f"{self.path}: no column {name!r}") from None
+
+    def block(self, prefix: str, names: list[str]) -> NDArray[np.float64]:
+        return np.column_stack([self[f"{prefix}{n}"] for n in names])
+
+    @property
+    def time(self) -> NDArray[np.float64]:
+        return self["t"]
+
+    @property
+    def tcp_position(self) -> NDArray[np.float64]:
+        return self.block("tcp_", ["x", "y", "z"])
+
+    @property
+    def tcp_quaternion(self) -> NDArray[np.float64]:
+        return self.block("tcp_", ["qw", "qx", "qy", "qz"])
+
+    def __len__(self) -> int:
+        return self.data.shape[0]
+
+
+def read_recording(path: Path) -> Recording:
+    """Read a recording; a truncated last row is dropped with a warning.
+
+    Raises:
+        RecordingError: missing or foreign file, unknown version, no complete row header.
+    """
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except FileNotFoundError as err:
+        raise RecordingError(f"{path}: no such recording") from err
+    except (OSError, UnicodeDecodeError) as err:
+        raise RecordingError(f"{path}: cannot read recording: {err}") from err
+    lines = text.split("\n")
+    if not lines[0].startswith(MAGIC):
+        raise RecordingError(f"{path}: not an hgcli recording (first line {lines[0][:40]!r})")
+    head = lines[0][len(MAGIC):].strip()
+    version_text, _, meta_text = head.partition(" ")
+    if version_text != f"v{VERSION}":
+        raise RecordingError(f"{path}: recording format {version_text!r}; this hg reads v{VERSION}")
+    try:
+        meta = json.loads(meta_text) if meta_text else {}
+    except json.JSONDecodeError as err:
+        raise RecordingError(f"{path}: corrupt recording metadata: {err}") from err
+    if len(lines) < 2 or not lines[1]:
+        raise RecordingError(f"{path}: recording has no column header")
+    columns = tuple(lines[1].split(","))
+    body = lines[2:]
+    complete = text.endswith("\n")
+    if body and body[-1] == "":
+        body = body[:-1]
+    if body and (not complete or len(body[-1].split(",")) != len(columns)):
+        warnings.warn(f"{path}: truncated recording, last row dropped", stacklevel=2)
+        body = body[:-1]
+    if not body:
+        return Recording(Path(path), meta, np.zeros((0, len(columns))), columns)
+    try:
+        data = np.loadtxt(io.StringIO("\n".join(body)), delimiter=",", ndmin=2)
+    except ValueError as err:
+        raise RecordingError(f"{path}: corrupt recording row: {err}") from err
+    if data.shape[1] != len(columns):
+        raise RecordingError(f"{path}: rows have {data.shape[1]} values, expected {len(columns)}")
+    return Recording(Path(path), meta, data, columns)

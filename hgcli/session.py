@@ -1,0 +1,97 @@
+"""Assembling a run from options: tool, control parameters, plugins, kinematics."""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hgcli import registry
+from hgcli.config import GuideConfig, ToolConfig, load, read_toml, resolve, validate
+from hgcli.core import compensation, controller
+from hgcli.kinematics import Kinematics
+from hgcli.plugin_api import PluginContext, RobotDriver, WrenchSource
+from hgcli.robot_model import JointLimits, read_limits
+
+log = logging.getLogger(__name__)
+
+
+def load_tool(name_or_path: str) -> ToolConfig:
+    return load(ToolConfig, resolve("tools", name_or_path))
+
+
+def load_guide_config(path: Path | None, overrides: dict[str, Any] | None = None) -> GuideConfig:
+    data = read_toml(path) if path is not None else {}
+    for key, value in (overrides or {}).items():
+        if value is not None:
+            data[key] = value
+    return validate(GuideConfig, data, str(path) if path else "guide options")
+
+
+def tool_parameters(tool: ToolConfig) -> compensation.ToolParameters:
+    return compensation.ToolParameters(
+        mass=tool.mass, com_in_sensor=np.asarray(tool.com, dtype=float),
+        force_bias=np.asarray(tool.force_bias, dtype=float),
+        torque_bias=np.asarray(tool.torque_bias, dtype=float),
+    )
+
+
+def control_params(cfg: GuideConfig, tool: ToolConfig, limits: JointLimits) -> controller.ControlParams:
+    """The pure control law's parameters from the validated configs."""
+    lim = cfg.limits
+    return controller.ControlParams(
+        dt=1.0 / cfg.rate_hz,
+        tool=tool_parameters(tool),
+        translation=controller.Deadband(cfg.translation.threshold, cfg.translation.damping),
+        rotation=controller.Deadband(cfg.rotation.threshold, cfg.rotation.damping),
+        q_min=limits.q_min, q_max=limits.q_max, qdot_max=limits.qdot_max,
+        grip_in_sensor=tool.grip_in_sensor(),
+        mode=controller.Mode(cfg.mode),
+        hysteresis=cfg.hysteresis,
+        hold_gain_linear=cfg.hold.gain_linear,
+        hold_gain_angular=cfg.hold.gain_angular,
+        max_tcp_speed=lim.max_tcp_speed,
+        max_tcp_angular_speed=lim.max_tcp_angular_speed,
+        max_linear_acceleration=lim.max_linear_acceleration,
+        max_angular_acceleration=lim.max_angular_acceleration,
+        soft_margin=np.deg2rad(lim.soft_margin_deg),
+        hard_margin=np.deg2rad(lim.hard_margin_deg),
+        sigma_threshold=lim.sigma_threshold,
+        max_damping=lim.max_damping,
+        joint_stiffness=(np.full(7, cfg.hold.joint_stiffness) if cfg.hold.deflection_feedforward
+                         else None),
+        axis_mask=cfg.axes.mask(),
+        axis_mask_in_tool=cfg.axes.frame == "tool",
+    )
+
+
+def make_kinematics(tool: ToolConfig, model_path: Path | None = None) -> Kinematics:
+    return Kinematics(T_flange_tcp=tool.tcp.matrix(), T_flange_sensor=tool.sensor.matrix(),
+                      model_path=model_path)
+
+
+def options_from(path: Path | None) -> dict[str, Any]:
+    return read_toml(path) if path is not None else {}
+
+
+@dataclass
+class Plugins:
+    robot: RobotDriver
+    source: WrenchSource
+
+
+def make_plugins(robot_name: str, wrench_name: str, context: PluginContext,
+                 robot_options: dict[str, Any], wrench_options: dict[str, Any]) -> Plugins:
+    """Look up, validate and construct both plugins (nothing is opened yet)."""
+    robot_cls = registry.load("robot", robot_name)
+    source_cls = registry.load("wrench", wrench_name)
+    robot = robot_cls.from_options(robot_options, context)
+    source = source_cls.from_options(wrench_options, context)
+    return Plugins(robot, source)
+
+
+def joint_limits(robot: RobotDriver) -> JointLimits:
+    return read_limits(robot.model_path)

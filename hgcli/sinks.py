@@ -1,0 +1,47 @@
+"""Sinks of the control loop: the recording writer (rerun lives in ``hgcli.viz``)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hgcli.core.spatial import matrix_to_quat_wxyz
+from hgcli.loop import Tick
+from hgcli.recording import COLUMNS, RecordingWriter
+
+
+def tick_row(tick: Tick) -> np.ndarray:
+    """One recording row (:data:`hgcli.recording.COLUMNS`) from a tick."""
+    r = tick.result
+    kin = tick.kin
+    R = kin.R_base_sensor
+    hand_base = np.concatenate([R @ r.hand_in_sensor.force, R @ r.hand_in_sensor.torque])
+    row = np.concatenate([
+        [tick.state.time, tick.compute_s, tick.period_s],
+        tick.state.q, r.q_command,
+        kin.p_base_tcp, matrix_to_quat_wxyz(kin.R_base_tcp),
+        tick.sample.wrench.force, tick.sample.wrench.torque,
+        r.hand_in_sensor.force, r.hand_in_sensor.torque,
+        hand_base,
+        [float(r.axis), float(int(r.rotation))], r.twist.linear, r.twist.angular,
+        [r.sigma_min, r.speed_scale, 1.0 if tick.sample.fresh else 0.0,
+         1.0 if "record" in tick.state.events else 0.0],
+    ])
+    assert row.shape == (len(COLUMNS),)
+    return row
+
+
+class RecordingSink:
+    """Writes every tick to ``recording.csv``."""
+
+    def __init__(self, path: Path, meta: dict[str, Any]) -> None:
+        self.writer = RecordingWriter(path, meta)
+        self.path = path
+
+    def write(self, tick: Tick) -> None:
+        self.writer.write(tick_row(tick))
+
+    def close(self) -> None:
+        self.writer.close()

@@ -1,0 +1,1 @@
+"""Built-in wrench source `joint-torque`: the flange wrench estimated from joint torques."""

@@ -1,0 +1,242 @@
+"""The `sim` robot: the iiwa 7 R800 in MuJoCo, position-controlled as in FRI position mode.
+
+Physics: the shipped MJCF (``hgcli/models/iiwa7.xml``) with the tool of the tool config written
+into its tool body; joint servos of stiffness ``stiffness`` [N·m/rad], critically damped, arm
+gravity compensated, tool gravity not. A simulated operator (a scenario) pushes the tool at its
+grip point; with ``viewer = true`` MuJoCo's viewer opens and a person drags the tool with the
+mouse instead (double-click the tool, Ctrl + right-drag), which the sensor feels.
+
+Reported torques follow the contract of :class:`hgcli.plugin_api.RobotState`:
+tau_external = J^T w_ext (the generalized forces the external wrenches exert on the joints:
+the tool's weight and the hand), tau_measured = tau_model + tau_external with tau_model the
+arm's own gravity load, as the iiwa reports when no load data is set.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+from pydantic import Field
+
+from hgcli.config import Strict, ToolConfig, load, resolve
+from hgcli.core.spatial import Wrench, matrix_to_quat_wxyz
+from hgcli.errors import ConfigError, DriverError
+from hgcli.plugin_api import PluginContext, RobotDriver, RobotState, WrenchSample
+from hgcli.robot_model import default_model_path
+
+from .operator import Operator, Scenario
+
+log = logging.getLogger(__name__)
+
+DEFAULT_START_DEG = [0.0, 30.0, 0.0, -90.0, 0.0, 60.0, 0.0]
+
+
+class SimConfig(Strict):
+    stiffness: float = Field(1.0e4, gt=0.0, description="joint servo stiffness [N m/rad]")
+    substeps: int = Field(2, ge=1, le=50, description="physics steps per control tick")
+    start_q_deg: list[float] | None = Field(None, min_length=7, max_length=7)
+    tool: str | None = Field(None, description="physical tool (name or file); default: the guided one")
+    torque_noise: float = Field(0.05, ge=0.0, description="joint torque noise std [N m]")
+    viewer: bool = False
+    settle_time: float = Field(1.0, ge=0.0, description="physics run before t = 0 [s]")
+
+
+def _site(model: mujoco.MjModel, name: str) -> int:
+    return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, name)
+
+
+def build_model(tool: ToolConfig, stiffness: float, timestep: float,
+                model_path: Path | None = None) -> mujoco.MjModel:
+    """Load the MJCF and write the tool, the stiffness and the time step into it."""
+    model = mujoco.MjModel.from_xml_path(str(model_path or default_model_path()))
+    model.opt.timestep = timestep
+    body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "tool")
+    T_fs = tool.sensor.matrix()
+    model.body_mass[body] = tool.mass
+    model.body_ipos[body] = T_fs[:3, :3] @ np.asarray(tool.com) + T_fs[:3, 3]
+    model.body_inertia[body] = tool.inertia
+    model.body_iquat[body] = [1, 0, 0, 0]
+    sensor = _site(model, "ft_sensor")
+    model.site_pos[sensor] = T_fs[:3, 3]
+    model.site_quat[sensor] = matrix_to_quat_wxyz(T_fs[:3, :3])
+    T_ft = tool.tcp.matrix()
+    model.site_pos[_site(model, "tcp")] = T_ft[:3, 3]
+    model.site_quat[_site(model, "tcp")] = matrix_to_quat_wxyz(T_ft[:3, :3])
+    model.site_pos[_site(model, "grip")] = tool.grip
+    # Tool geometry: a cylinder from the flange to the TCP.
+    geom = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "tool")
+    length = max(float(np.linalg.norm(T_ft[:3, 3])), 0.02)
+    model.geom_size[geom][1] = length / 2
+    model.geom_pos[geom] = T_ft[:3, 3] / 2
+    axis = T_ft[:3, 3] / length if np.linalg.norm(T_ft[:3, 3]) > 0 else np.array([0, 0, 1.0])
+    z = np.array([0.0, 0.0, 1.0])
+    v = np.cross(z, axis)
+    if np.linalg.norm(v) > 1e-9:
+        angle = np.arccos(np.clip(np.dot(z, axis), -1, 1))
+        v = v / np.linalg.norm(v) * np.sin(angle / 2)
+        model.geom_quat[geom] = [np.cos(angle / 2), *v]
+    # Servo stiffness and critical damping for it: kv = 2 sqrt(kp * I_eff), I_eff from the
+    # model's own dampratio compilation scaled to the new kp.
+    old_kp = model.actuator_gainprm[:, 0].copy()
+    model.actuator_gainprm[:, 0] = stiffness
+    model.actuator_biasprm[:, 1] = -stiffness
+    model.actuator_biasprm[:, 2] *= np.sqrt(stiffness / old_kp)
+    mujoco.mj_setConst(model, mujoco.MjData(model))
+    return model
+
+
+class SimRobot(RobotDriver):
+    """MuJoCo simulation of the iiwa 7 R800 with a flange F/T sensor and a simulated operator."""
+
+    Config = SimConfig
+
+    def __init__(self, config: SimConfig, context: PluginContext) -> None:  # type: ignore[override]
+        super().__init__(config, context)
+        self.cfg = config
+        if config.tool is not None:
+            self.tool = load(ToolConfig, resolve("tools", config.tool))
+        else:
+            self.tool = context.tool
+        self.scenario: Scenario | None = None
+        if context.scenario is not None:
+            self.scenario = load(Scenario, context.scenario)
+        self.rng = np.random.default_rng(context.seed + 1)
+        self.period = context.period
+        self._viewer: Any = None
+        self._commanded = False
+
+    # -- life cycle -------------------------------------------------------------------------
+    def _open(self) -> None:
+        self.model = build_model(self.tool, self.cfg.stiffness, self.period / self.cfg.substeps)
+        self.data = mujoco.MjData(self.model)
+        start = self.cfg.start_q_deg
+        if start is None and self.scenario is not None:
+            start = self.scenario.start_q_deg
+        q0 = np.deg2rad(start if start is not None else DEFAULT_START_DEG)
+        lo, hi = self.model.jnt_range[:, 0], self.model.jnt_range[:, 1]
+        if np.any(q0 < lo) or np.any(q0 > hi):
+            raise ConfigError("start_q_deg", [f"{np.degrees(q0).round(1).tolist()} outside the "
+                                              "joint ranges"])
+        self.data.qpos[:] = q0
+        self.data.ctrl[:] = q0
+        self._sensor_site = _site(self.model, "ft_sensor")
+        self._tcp_site = _site(self.model, "tcp")
+        self._grip_site = _site(self.model, "grip")
+        self._tool_body = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, "tool")
+        self._force_adr = self.model.sensor_adr[mujoco.mj_name2id(
+            self.model, mujoco.mjtObj.mjOBJ_SENSOR, "ft_force")]
+        self._torque_adr = self.model.sensor_adr[mujoco.mj_name2id(
+            self.model, mujoco.mjtObj.mjOBJ_SENSOR, "ft_torque")]
+        # Let the tool's weight settle on the servos before t = 0.
+        for _ in range(int(self.cfg.settle_time / self.model.opt.timestep)):
+            mujoco.mj_step(self.model, self.data)
+        self.data.time = 0.0
+        mujoco.mj_forward(self.model, self.data)
+        self.operator = Operator(self.scenario, self.context.seed) if self.scenario else None
+        self.operator_done = self.operator is None
+        self._events: list[str] = []
+        self._hand = np.zeros(6)
+        if self.cfg.viewer:
+            from mujoco import viewer as mj_viewer
+
+            self._viewer = mj_viewer.launch_passive(self.model, self.data)
+            self._wall0 = time.perf_counter()
+        self._state = self._make_state()
+
+    def _close(self) -> None:
+        if self._viewer is not None:
+            self._viewer.close()
+            self._viewer = None
+
+    # -- driver interface -------------------------------------------------------------------
+    def read(self) -> RobotState:
+        if self._commanded:
+            self._advance()
+            self._commanded = False
+        self._state = self._make_state()
+        return self._state
+
+    def command(self, q: np.ndarray) -> None:
+        q = np.asarray(q, dtype=float)
+        if q.shape != (7,) or not np.all(np.isfinite(q)):
+            raise DriverError(f"joint command must be 7 finite values, got {q.tolist()}")
+        self.data.ctrl[:] = q
+        self._commanded = True
+
+    def last_state(self) -> RobotState:
+        return self._state
+
+    def flange_wrench(self) -> WrenchSample:
+        # MuJoCo reports the force the parent exerts on the tool; hgcli's sensors report the
+        # tool's wrench on the sensor: the opposite.
+        f = -self.data.sensordata[self._force_adr:self._force_adr + 3]
+        tau = -self.data.sensordata[self._torque_adr:self._torque_adr + 3]
+        return WrenchSample(Wrench(f.copy(), tau.copy()), float(self.data.time))
+
+    def status(self) -> dict[str, Any]:
+        return {"simulated_time_s": float(self.data.time), "stiffness": self.cfg.stiffness,
+                "substeps": self.cfg.substeps, "tool_mass": self.tool.mass}
+
+    # -- simulation -------------------------------------------------------------------------
+    def _advance(self) -> None:
+        for _ in range(self.cfg.substeps):
+            if self.operator is not None:
+                self._apply_operator()
+            mujoco.mj_step(self.model, self.data)
+        if self._viewer is not None:
+            if not self._viewer.is_running():
+                raise DriverError("the MuJoCo viewer was closed")
+            self._viewer.sync()
+            lag = self.data.time - (time.perf_counter() - self._wall0)
+            if lag > 0:
+                time.sleep(lag)
+
+    def tcp_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """Ground-truth TCP pose from the physics (position [m], rotation matrix)."""
+        return (self.data.site_xpos[self._tcp_site].copy(),
+                self.data.site_xmat[self._tcp_site].reshape(3, 3).copy())
+
+    def _apply_operator(self) -> None:
+        assert self.operator is not None
+        p, R = self.tcp_pose()
+        hand = self.operator.wrench(float(self.data.time), p, R)
+        self._events.extend(hand.events)
+        self.operator_done = hand.done
+        grip = self.data.site_xpos[self._grip_site]
+        com = self.data.xipos[self._tool_body]
+        # xfrc_applied acts at the body's centre of mass: move the grip force there.
+        torque = hand.moment + np.cross(grip - com, hand.force)
+        self.data.xfrc_applied[self._tool_body] = np.concatenate([hand.force, torque])
+        self._hand = np.concatenate([hand.force, hand.moment])
+
+    @property
+    def finished(self) -> str | None:
+        if self.operator is not None and self.operator_done:
+            return "scenario complete"
+        return None
+
+    @property
+    def applied_hand_wrench(self) -> np.ndarray:
+        """The operator's wrench of the last step (base frame, at the grip point) [N, N·m]."""
+        return self._hand.copy()
+
+    def _make_state(self) -> RobotState:
+        tau_ext = -self.data.qfrc_actuator.copy()
+        tau_model = -self.data.qfrc_gravcomp.copy()
+        noise = self.rng.normal(0.0, self.cfg.torque_noise, 7) if self.cfg.torque_noise else 0.0
+        events = tuple(self._events)
+        self._events = []
+        return RobotState(
+            time=float(self.data.time),
+            q=self.data.qpos.copy(),
+            tau_measured=tau_model + tau_ext + noise,
+            tau_external=tau_ext + noise,
+            events=events,
+            q_commanded=self.data.ctrl.copy(),
+        )
+
