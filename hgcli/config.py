@@ -105,6 +105,9 @@ class HoldConfig(Strict):
     feedback: Literal["measured", "commanded"] = "measured"
     deflection_feedforward: bool = True
     joint_stiffness: float = Field(1.0e4, gt=0.0, description="[N m/rad], for the feed-forward")
+    feedforward_cutoff_hz: float = Field(2.0, gt=0.0, le=50.0, description="low-pass while guided [Hz]")
+    feedforward_rest_cutoff_hz: float = Field(0.2, gt=0.0, le=50.0,
+                                              description="low-pass while nothing moves [Hz]")
 
 
 class AxisLockConfig(Strict):

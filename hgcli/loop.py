@@ -93,8 +93,9 @@ def run(
                 robot.hold(last_command)
                 outcome.reason, outcome.ok = f"wrench source: {err}", False
                 break
-            kin_fb = kinematics.compute(cstate.q_cmd) if feedback == "commanded" else None
-            result = controller.step(cstate, sample.wrench, kin, params, kin_fb)
+            kin_cmd = kinematics.compute(cstate.q_cmd)
+            kin_fb = kin_cmd if feedback == "commanded" else None
+            result = controller.step(cstate, sample.wrench, kin, params, kin_fb, kin_cmd)
             if not np.all(np.isfinite(result.q_command)):
                 robot.hold(last_command)
                 outcome.reason, outcome.ok = "control law produced a non-finite command", False

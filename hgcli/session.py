@@ -63,6 +63,8 @@ def control_params(cfg: GuideConfig, tool: ToolConfig, limits: JointLimits) -> c
         max_damping=lim.max_damping,
         joint_stiffness=(np.full(7, cfg.hold.joint_stiffness) if cfg.hold.deflection_feedforward
                          else None),
+        feedforward_cutoff_hz=cfg.hold.feedforward_cutoff_hz,
+        feedforward_rest_cutoff_hz=cfg.hold.feedforward_rest_cutoff_hz,
         axis_mask=cfg.axes.mask(),
         axis_mask_in_tool=cfg.axes.frame == "tool",
     )

@@ -73,7 +73,8 @@ class ControlParams:
     sigma_threshold: float = 0.04
     max_damping: float = 0.04
     joint_stiffness: Array | None = None  # [N·m/rad]; None: no deflection feed-forward
-    feedforward_cutoff_hz: float = 2.0  # low-pass of the wrench the feed-forward uses
+    feedforward_cutoff_hz: float = 2.0  # low-pass of the wrench the feed-forward uses [Hz]
+    feedforward_rest_cutoff_hz: float = 0.2  # the same while the admittance twist is zero [Hz]
     axis_mask: Array = field(default_factory=lambda: np.ones(6))  # 1 free, 0 locked
     axis_mask_in_tool: bool = False  # mask given in the TCP frame instead of the base frame
 
@@ -191,6 +192,7 @@ def step(
     kin: KinematicsSnapshot,
     params: ControlParams,
     kin_feedback: KinematicsSnapshot | None = None,
+    kin_command: KinematicsSnapshot | None = None,
 ) -> StepResult:
     """One control tick.
 
@@ -201,9 +203,12 @@ def step(
         params: the control parameters.
         kin_feedback: kinematics of the pose the hold feedback compares with the reference;
             defaults to ``kin`` (the measured TCP).
+        kin_command: kinematics at ``state.q_cmd``, whose Jacobian integrates the command
+            (the paper's iterative solution, Fig. 4); defaults to ``kin``.
     """
     dt = params.dt
     fb = kin if kin_feedback is None else kin_feedback
+    kc = kin if kin_command is None else kin_command
 
     # 1-2: hand wrench, moment about the grip point.
     hand = compensation.hand_wrench_in_sensor(wrench_in_sensor, kin.R_base_sensor, params.tool)
@@ -232,7 +237,7 @@ def step(
                             w + params.hold_gain_angular * r_err])
 
     # 6: eq. (21), limits, integration.
-    sol = ik.damped_pseudo_inverse(kin.J_base_tcp, twist, params.sigma_threshold,
+    sol = ik.damped_pseudo_inverse(kc.J_base_tcp, twist, params.sigma_threshold,
                                    params.max_damping)
     scale = min(
         ik.speed_scale(sol.qdot, params.qdot_max),
@@ -247,11 +252,14 @@ def step(
 
     # 7: elastic deflection feed-forward, from a low-passed wrench (the tool's inertial
     # reaction is fast; cancelling it with the loop's delay would destabilise the servo).
+    # At rest the filter is slower still, so sensor noise does not jitter a held pose.
     q_command = q_cmd
     ff = state.ff_wrench
     if params.joint_stiffness is not None:
         w_now = _unbiased(wrench_in_sensor, params)
-        alpha = 1.0 - np.exp(-2.0 * np.pi * params.feedforward_cutoff_hz * dt)
+        moving = bool(np.any(v) or np.any(w))
+        cutoff = params.feedforward_cutoff_hz if moving else params.feedforward_rest_cutoff_hz
+        alpha = 1.0 - np.exp(-2.0 * np.pi * cutoff * dt)
         ff = w_now if ff is None else ff + alpha * (w_now - ff)
         q_command = q_cmd - deflection(kin, ff, params.joint_stiffness)
 

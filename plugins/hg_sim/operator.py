@@ -45,6 +45,8 @@ class Phase(Strict):
     tremor: float = Field(0.5, ge=0.0)
     tremor_moment: float = Field(0.01, ge=0.0, description="[N m]")
     record: bool = Field(False, description="emit a 'record' event when the phase ends")
+    persist: float = Field(0.5, ge=0.0, description="push harder by this fraction per second "
+                                                    "while the tool does not move [1/s]")
 
 
 class Scenario(Strict):
@@ -77,6 +79,8 @@ class Operator:
         self._release_start: float | None = None
         self._release_level = 0.0
         self._start_pose: tuple[Array, Array] | None = None
+        self._effort = 0.0
+        self._last_progress = (0.0, 0.0)
         self._tremor_f = self._tremor_terms()
         self._tremor_m = self._tremor_terms()
         self._wander = self.rng.normal(size=(3, 3))
@@ -145,8 +149,18 @@ class Operator:
         if self._release_start is None:
             level = min(1.0, elapsed / phase.onset) if phase.onset > 0 else 1.0
             zone = phase.approach * phase.target
+            # A person whose push does not move the tool pushes harder.
+            t_prev, prog_prev = self._last_progress
+            dt = t - t_prev
+            if dt > 0:
+                rate = (done_so_far - prog_prev) / dt
+                stalled = abs(rate) < 0.002 * max(phase.target, 1e-9)
+                if stalled and elapsed > phase.onset:
+                    self._effort = min(1.0, self._effort + phase.persist * dt)
+                self._last_progress = (t, done_so_far)
             if zone > 0:
-                level *= float(np.clip(remaining / zone, phase.taper_floor, 1.0))
+                floor = min(1.0, phase.taper_floor + self._effort)
+                level *= float(np.clip(remaining / zone, floor, 1.0))
             if remaining <= 0.0 or elapsed >= phase.timeout:
                 self._release_start, self._release_level = t, level
         if self._release_start is not None:
@@ -173,6 +187,8 @@ class Operator:
         self._phase_start = t
         self._release_start = None
         self._start_pose = (p_tcp.copy(), R_tcp.copy())
+        self._effort = 0.0
+        self._last_progress = (t, 0.0)
 
     def _finish(self, phase: Phase, t: float, p_tcp: Array, R_tcp: Array) -> list[str]:
         self._start(self._index + 1, t, p_tcp, R_tcp)

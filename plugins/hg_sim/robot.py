@@ -38,12 +38,18 @@ DEFAULT_START_DEG = [0.0, 30.0, 0.0, -90.0, 0.0, 60.0, 0.0]
 
 class SimConfig(Strict):
     stiffness: float = Field(1.0e4, gt=0.0, description="joint servo stiffness [N m/rad]")
-    substeps: int = Field(2, ge=1, le=50, description="physics steps per control tick")
+    substeps: int = Field(4, ge=1, le=50, description="physics steps per control tick")
     start_q_deg: list[float] | None = Field(None, min_length=7, max_length=7)
     tool: str | None = Field(None, description="physical tool (name or file); default: the guided one")
     torque_noise: float = Field(0.05, ge=0.0, description="joint torque noise std [N m]")
     viewer: bool = False
     settle_time: float = Field(1.0, ge=0.0, description="physics run before t = 0 [s]")
+    damping_ratio: float = Field(1.0, gt=0.0, le=5.0,
+                                 description="servo damping ratio, set at the start pose")
+    velocity_feedforward: bool = Field(
+        True, description="servo adds kv * (commanded joint speed), as industrial servos do")
+    acceleration_feedforward: bool = Field(
+        True, description="servo adds M(q) * (commanded joint acceleration)")
 
 
 def _site(model: mujoco.MjModel, name: str) -> int:
@@ -90,6 +96,16 @@ def build_model(tool: ToolConfig, stiffness: float, timestep: float,
     return model
 
 
+def set_servo_damping(model: mujoco.MjModel, data: mujoco.MjData, stiffness: float,
+                      ratio: float) -> None:
+    """kv_i = 2 ratio sqrt(kp M_ii(q)): each servo critically damped (ratio 1) at pose data.qpos,
+    with M the joint-space inertia (armature and tool included)."""
+    mujoco.mj_forward(model, data)
+    M = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, M)
+    model.actuator_biasprm[:, 2] = -2.0 * ratio * np.sqrt(stiffness * np.diag(M))
+
+
 class SimRobot(RobotDriver):
     """MuJoCo simulation of the iiwa 7 R800 with a flange F/T sensor and a simulated operator."""
 
@@ -124,6 +140,12 @@ class SimRobot(RobotDriver):
                                               "joint ranges"])
         self.data.qpos[:] = q0
         self.data.ctrl[:] = q0
+        set_servo_damping(self.model, self.data, self.cfg.stiffness, self.cfg.damping_ratio)
+        self._kv = -self.model.actuator_biasprm[:, 2].copy()
+        self._ctrl_from = q0.copy()
+        self._ctrl_to = q0.copy()
+        self._servo_ff = np.zeros(7)
+        self._qdot_cmd = np.zeros(7)
         self._sensor_site = _site(self.model, "ft_sensor")
         self._tcp_site = _site(self.model, "tcp")
         self._grip_site = _site(self.model, "grip")
@@ -165,7 +187,20 @@ class SimRobot(RobotDriver):
         q = np.asarray(q, dtype=float)
         if q.shape != (7,) or not np.all(np.isfinite(q)):
             raise DriverError(f"joint command must be 7 finite values, got {q.tolist()}")
-        self.data.ctrl[:] = q
+        if self.cfg.velocity_feedforward:
+            # The servo's velocity feed-forward: kv times the commanded speed, so that a
+            # moving command is tracked without the lag of a pure PD servo.
+            qdot_cmd = (q - self._ctrl_to) / self.period
+            self._servo_ff = self._kv * qdot_cmd
+            if self.cfg.acceleration_feedforward:
+                qddot_cmd = (qdot_cmd - self._qdot_cmd) / self.period
+                inertial = np.zeros(self.model.nv)
+                mujoco.mj_mulM(self.model, self.data, inertial, qddot_cmd)
+                self._servo_ff = self._servo_ff + inertial
+            self._qdot_cmd = qdot_cmd
+            self.data.qfrc_applied[:] = self._servo_ff
+        self._ctrl_from = self._ctrl_to
+        self._ctrl_to = q.copy()
         self._commanded = True
 
     def last_state(self) -> RobotState:
@@ -184,7 +219,11 @@ class SimRobot(RobotDriver):
 
     # -- simulation -------------------------------------------------------------------------
     def _advance(self) -> None:
-        for _ in range(self.cfg.substeps):
+        # The servo interpolates the command linearly over the period, as the robot's own
+        # interpolator does: a staircase would shake the tool with every tick.
+        n = self.cfg.substeps
+        for i in range(1, n + 1):
+            self.data.ctrl[:] = self._ctrl_from + (self._ctrl_to - self._ctrl_from) * (i / n)
             if self.operator is not None:
                 self._apply_operator()
             mujoco.mj_step(self.model, self.data)
@@ -226,7 +265,7 @@ class SimRobot(RobotDriver):
         return self._hand.copy()
 
     def _make_state(self) -> RobotState:
-        tau_ext = -self.data.qfrc_actuator.copy()
+        tau_ext = -(self.data.qfrc_actuator + self._servo_ff)
         tau_model = -self.data.qfrc_gravcomp.copy()
         noise = self.rng.normal(0.0, self.cfg.torque_noise, 7) if self.cfg.torque_noise else 0.0
         events = tuple(self._events)
