@@ -72,3 +72,18 @@ class Kinematics:
             R_base_sensor=T_base_sensor[:3, :3].copy(),
             J_base_tcp=J,
         )
+
+    def frame_placements(self, q: Array, names: list[str]) -> Array:
+        """Poses (len(names) x 4 x 4, base frame) of named model frames (bodies, sites) at ``q``.
+
+        For viewers and reports; the control law reads :meth:`compute`. Not thread-safe: a
+        caller on another thread keeps its own :class:`Kinematics`.
+        """
+        ids = []
+        for name in names:
+            if not self.model.existFrame(name):
+                frames = [f.name for f in self.model.frames]
+                raise KinematicsError(f"no frame {name!r} in the robot model; frames: {frames}")
+            ids.append(self.model.getFrameId(name))
+        pin.framesForwardKinematics(self.model, self.data, np.asarray(q, dtype=float))
+        return np.stack([self.data.oMf[i].homogeneous for i in ids])

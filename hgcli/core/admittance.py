@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hgcli.core.spatial import Vec3
+from hgcli.core.spatial import Vec3, norm
 
 
 def deadband_velocity(command: Vec3, threshold: float, damping: float) -> Vec3:
@@ -25,7 +25,7 @@ def deadband_velocity(command: Vec3, threshold: float, damping: float) -> Vec3:
     Returns:
         The velocity [m/s] (or angular velocity [rad/s]), parallel to ``command``.
     """
-    norm = float(np.linalg.norm(command))
-    if norm <= threshold or norm == 0.0:
+    n = norm(command)
+    if n <= threshold or n == 0.0:
         return np.zeros(3)
-    return command * ((norm - threshold) / (damping * norm))
+    return command * ((n - threshold) / (damping * n))

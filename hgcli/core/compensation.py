@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hgcli.core.spatial import Mat3, Vec3, Wrench
+from hgcli.core.spatial import Mat3, Vec3, Wrench, cross
 
 STANDARD_GRAVITY = np.array([0.0, 0.0, -9.81])
 
@@ -52,7 +52,7 @@ def tool_gravity_wrench_in_sensor(R_base_sensor: Mat3, tool: ToolParameters) -> 
     The force is the weight (eq. (1)); the moment is mu^e = [c]x R_b^e [0 0 w]^T (eq. (6)).
     """
     weight = tool_weight_in_sensor(R_base_sensor, tool)
-    return Wrench(weight, np.cross(tool.com_in_sensor, weight))
+    return Wrench(weight, cross(tool.com_in_sensor, weight))
 
 
 def hand_wrench_in_sensor(

@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 
 from hgcli.core import admittance, compensation, groups, ik
 from hgcli.core.snapshot import KinematicsSnapshot
-from hgcli.core.spatial import Twist, Wrench, exp_so3, log_so3, shift_moment
+from hgcli.core.spatial import Twist, Wrench, exp_so3, log_so3, norm, shift_moment
 
 Array = NDArray[np.float64]
 
@@ -179,7 +179,7 @@ def select_motion(
     rot = groups.select_rotation(m_xy, m_z, previous.rotation, params.hysteresis)
     if params.mode is Mode.EXCLUSIVE:
         # Priority spin > tilt > translation, each only if above its threshold.
-        if rot.group != groups.Rotation.NONE and np.linalg.norm(rot.moment) > params.rotation.threshold:
+        if rot.group != groups.Rotation.NONE and norm(rot.moment) > params.rotation.threshold:
             trans = groups.TranslationCommand(np.zeros(3), groups.NO_AXIS)
         else:
             rot = groups.RotationCommand(np.zeros(3), groups.Rotation.NONE)

@@ -17,7 +17,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from hgcli.core.spatial import ZERO3, Mat3, Vec3
+from hgcli.core.spatial import ZERO3, Mat3, Vec3, norm
 
 _XY = np.diag([1.0, 1.0, 0.0])
 
@@ -58,11 +58,15 @@ def select_translation(
         hysteresis: a rival axis takes over only if |f_rival| > (1 + hysteresis) |f_previous|.
     """
     magnitudes = np.abs(force_in_base)
-    axis = NO_AXIS
-    for i in range(3):
-        others = np.delete(magnitudes, i)
-        if np.all(magnitudes[i] > others):
-            axis = i
+    ax, ay, az = magnitudes
+    if ax > ay and ax > az:
+        axis = 0
+    elif ay > ax and ay > az:
+        axis = 1
+    elif az > ax and az > ay:
+        axis = 2
+    else:
+        axis = NO_AXIS
     if hysteresis > 0.0 and previous_axis != NO_AXIS and axis != previous_axis:
         if axis == NO_AXIS or magnitudes[axis] <= (1.0 + hysteresis) * magnitudes[previous_axis]:
             axis = previous_axis
@@ -87,7 +91,7 @@ def select_rotation(
     m_xy: Vec3, m_z: Vec3, previous: Rotation = Rotation.NONE, hysteresis: float = 0.0
 ) -> RotationCommand:
     """Eq. (11): the larger of the tilt and spin moments, in the base frame [N·m]."""
-    n_xy, n_z = float(np.linalg.norm(m_xy)), float(np.linalg.norm(m_z))
+    n_xy, n_z = norm(m_xy), norm(m_z)
     if n_xy > n_z:
         group = Rotation.TILT
     elif n_z > n_xy:

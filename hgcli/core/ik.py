@@ -63,9 +63,8 @@ def damped_pseudo_inverse(
 
 def speed_scale(qdot: Array, qdot_max: Array) -> float:
     """The largest factor in (0, 1] with |factor * qdot_i| <= qdot_max_i for every joint."""
-    with np.errstate(divide="ignore"):
-        ratios = np.where(np.abs(qdot) > 0.0, qdot_max / np.abs(qdot), np.inf)
-    return float(min(1.0, ratios.min()))
+    peak = float(np.max(np.abs(qdot) / qdot_max))
+    return 1.0 if peak <= 1.0 else 1.0 / peak
 
 
 def limit_margin_scale(
@@ -88,14 +87,14 @@ def limit_margin_scale(
         else:
             continue
         span = max(soft_margin - hard_margin, 1e-9)
-        allowed = qdot_max[i] * float(np.clip((distance - hard_margin) / span, 0.0, 1.0))
+        allowed = qdot_max[i] * min(1.0, max(0.0, (distance - hard_margin) / span))
         scale = min(scale, allowed / abs(qdot[i]))
     return max(scale, 0.0)
 
 
 def clamp_norm(v: Array, limit: float) -> Array:
     """``v`` scaled down to norm ``limit`` if it is longer."""
-    n = float(np.linalg.norm(v))
+    n = float(np.sqrt(np.dot(v, v)))
     return v if n <= limit or n == 0.0 else v * (limit / n)
 
 

@@ -39,6 +39,16 @@ class Twist(NamedTuple):
 ZERO3 = np.zeros(3)
 
 
+def cross(a: Vec3, b: Vec3) -> Vec3:
+    """a x b for 3-vectors (numpy.cross is an order of magnitude slower on small arrays)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+def norm(v: Vec3) -> float:
+    """Euclidean norm of a small vector."""
+    return float(np.sqrt(np.dot(v, v)))
+
+
 def skew(v: Vec3) -> Mat3:
     """The matrix [v]x with [v]x u = v x u (the matrix of the paper's eq. (6))."""
     x, y, z = v
@@ -47,7 +57,7 @@ def skew(v: Vec3) -> Mat3:
 
 def exp_so3(omega: Vec3) -> Mat3:
     """Rotation matrix of the rotation vector ``omega`` [rad] (Rodrigues)."""
-    theta = float(np.linalg.norm(omega))
+    theta = norm(omega)
     K = skew(omega)
     if theta < 1e-9:
         return np.eye(3) + K + 0.5 * K @ K
@@ -56,7 +66,7 @@ def exp_so3(omega: Vec3) -> Mat3:
 
 def log_so3(R: Mat3) -> Vec3:
     """Rotation vector [rad] of the rotation matrix ``R``; the inverse of :func:`exp_so3`."""
-    cos_theta = np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)
+    cos_theta = min(1.0, max(-1.0, (R[0, 0] + R[1, 1] + R[2, 2] - 1.0) / 2.0))
     theta = float(np.arccos(cos_theta))
     w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
     if theta < 1e-6:
@@ -132,7 +142,7 @@ def shift_moment(wrench: Wrench, point: Vec3) -> Wrench:
 
     tau_point = tau_origin - point x f.
     """
-    return Wrench(wrench.force, wrench.torque - np.cross(point, wrench.force))
+    return Wrench(wrench.force, wrench.torque - cross(point, wrench.force))
 
 
 def rotate_wrench(R_a_b: Mat3, wrench_in_b: Wrench) -> Wrench:

@@ -16,7 +16,7 @@ from pydantic import Field
 
 from hgcli.config import Strict
 from hgcli.core.snapshot import KinematicsSnapshot
-from hgcli.core.spatial import Wrench
+from hgcli.core.spatial import Wrench, cross
 from hgcli.errors import NonFiniteSampleError
 from hgcli.plugin_api import PluginContext, RobotState, WrenchSample, WrenchSource
 
@@ -54,7 +54,7 @@ class JointTorqueWrenchSource(WrenchSource):
         w_tcp = wrench_from_joint_torques(kin.J_base_tcp, tau, self.cfg.sigma_cutoff)
         f_base = w_tcp[:3]
         # Moment about the sensor origin: tau_s = tau_tcp + (p_tcp - p_sensor) x f.
-        m_base = w_tcp[3:] + np.cross(kin.p_base_tcp - kin.p_base_sensor, f_base)
+        m_base = w_tcp[3:] + cross(kin.p_base_tcp - kin.p_base_sensor, f_base)
         w = np.concatenate([kin.R_base_sensor.T @ f_base, kin.R_base_sensor.T @ m_base])
         if self._filtered is None:
             self._filtered = w

@@ -22,6 +22,8 @@ class FTConfig(Strict):
     force_bias: Vec3 = [0.0, 0.0, 0.0]
     torque_bias: Vec3 = [0.0, 0.0, 0.0]
     rate_hz: float | None = Field(None, gt=0.0, description="sample rate; default every tick")
+    nan_at: float | None = Field(None, ge=0.0, description="fault injection: a NaN sample at this "
+                                                           "time [s] (tests, dry runs)")
 
 
 class FlangeFTSource(WrenchSource):
@@ -43,6 +45,8 @@ class FlangeFTSource(WrenchSource):
             return self._last._replace(fresh=False)
         raw = self.robot.flange_wrench()
         w = raw.wrench.as_array() + self._bias + self.rng.normal(0.0, 1.0, 6) * self._sigma
+        if self.cfg.nan_at is not None and state.time >= self.cfg.nan_at:
+            w[2] = np.nan
         if not np.all(np.isfinite(w)):
             raise NonFiniteSampleError("flange F/T", w.tolist())
         self._last = WrenchSample(Wrench.from_array(w), raw.time)

@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 from pydantic import Field
 
 from hgcli.config import Strict, Vec3
-from hgcli.core.spatial import log_so3
+from hgcli.core.spatial import log_so3, norm
 
 Array = NDArray[np.float64]
 
@@ -65,7 +65,7 @@ class HandWrench(NamedTuple):
 
 
 def _unit(v: Array) -> Array:
-    return v / np.linalg.norm(v)
+    return v / norm(v)
 
 
 class Operator:
@@ -104,7 +104,7 @@ class Operator:
         # A direction perpendicular to the main one that wanders slowly (0.1-0.3 Hz).
         v = self._wander @ np.sin(2 * np.pi * np.array([0.11, 0.17, 0.23]) * t + self._wander_phase)
         v = v - np.dot(v, main) * main
-        n = np.linalg.norm(v)
+        n = norm(v)
         return v / n if n > 1e-9 else np.zeros(3)
 
     @property
@@ -160,7 +160,7 @@ class Operator:
                 self._last_progress = (t, done_so_far)
             if zone > 0:
                 floor = min(1.0, phase.taper_floor + self._effort)
-                level *= float(np.clip(remaining / zone, floor, 1.0))
+                level *= min(1.0, max(floor, remaining / zone))
             if remaining <= 0.0 or elapsed >= phase.timeout:
                 self._release_start, self._release_level = t, level
         if self._release_start is not None:

@@ -24,7 +24,7 @@ import numpy as np
 from pydantic import Field
 
 from hgcli.config import Strict, ToolConfig, load, resolve
-from hgcli.core.spatial import Wrench, matrix_to_quat_wxyz
+from hgcli.core.spatial import Wrench, cross, matrix_to_quat_wxyz
 from hgcli.errors import ConfigError, DriverError
 from hgcli.plugin_api import PluginContext, RobotDriver, RobotState, WrenchSample
 from hgcli.robot_model import default_model_path
@@ -221,11 +221,13 @@ class SimRobot(RobotDriver):
     def _advance(self) -> None:
         # The servo interpolates the command linearly over the period, as the robot's own
         # interpolator does: a staircase would shake the tool with every tick.
+        # The operator's hand is updated once per control period (1 kHz is far above what a
+        # hand does); the servo command is interpolated at every physics step.
+        if self.operator is not None:
+            self._apply_operator()
         n = self.cfg.substeps
         for i in range(1, n + 1):
             self.data.ctrl[:] = self._ctrl_from + (self._ctrl_to - self._ctrl_from) * (i / n)
-            if self.operator is not None:
-                self._apply_operator()
             mujoco.mj_step(self.model, self.data)
         if self._viewer is not None:
             if not self._viewer.is_running():
@@ -249,7 +251,7 @@ class SimRobot(RobotDriver):
         grip = self.data.site_xpos[self._grip_site]
         com = self.data.xipos[self._tool_body]
         # xfrc_applied acts at the body's centre of mass: move the grip force there.
-        torque = hand.moment + np.cross(grip - com, hand.force)
+        torque = hand.moment + cross(grip - com, hand.force)
         self.data.xfrc_applied[self._tool_body] = np.concatenate([hand.force, torque])
         self._hand = np.concatenate([hand.force, hand.moment])
 

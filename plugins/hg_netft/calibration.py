@@ -1,0 +1,181 @@
+"""Counts per unit and units: parsing ``netftapi2.xml`` and converting counts to N and N·m.
+
+The sensor reports integer counts; force = counts / ``cfgcpf`` in the unit ``scfgfu``, torque =
+counts / ``cfgcpt`` in the unit ``scfgtu`` (root element ``<netft>``). Nothing here assumes
+1,000,000 counts per unit. Pure: bytes in, numbers out.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from hgcli.core.spatial import Wrench
+from hgcli.errors import WrenchSourceError
+
+LBF = 4.4482216152605  # [N], exact by definition (avoirdupois pound, standard gravity)
+KGF = 9.80665  # [N], exact by definition
+INCH = 0.0254  # [m], exact
+FOOT = 0.3048  # [m], exact
+OZF = LBF / 16.0
+
+#: Newtons per force unit, by normalised name (see :func:`_normalise`).
+FORCE_UNITS: dict[str, float] = {
+    "n": 1.0, "mn": 1e-3, "kn": 1e3,
+    "lbf": LBF, "lb": LBF, "klbf": 1e3 * LBF, "ozf": OZF, "oz": OZF,
+    "kgf": KGF, "gf": 1e-3 * KGF,
+}
+
+#: Newton-metres per torque unit, by normalised name.
+TORQUE_UNITS: dict[str, float] = {
+    "nm": 1.0, "nmm": 1e-3, "ncm": 1e-2, "knm": 1e3, "mnm": 1e-3,
+    "lbfin": LBF * INCH, "inlbf": LBF * INCH, "lbin": LBF * INCH, "inlb": LBF * INCH,
+    "lbfft": LBF * FOOT, "ftlbf": LBF * FOOT, "lbft": LBF * FOOT, "ftlb": LBF * FOOT,
+    "klbfin": 1e3 * LBF * INCH, "ozfin": OZF * INCH, "ozin": OZF * INCH, "inoz": OZF * INCH,
+    "kgfcm": KGF * 1e-2, "kgfm": KGF, "gfcm": KGF * 1e-5,
+}
+
+#: The spellings shown when a unit is unknown.
+FORCE_NAMES = "N, mN, kN, lbf, klbf, ozf, kgf, gf"
+TORQUE_NAMES = "N-m (Nm), N-mm, N-cm, kN-m, mN-m, lbf-in, lbf-ft, klbf-in, ozf-in, kgf-cm, kgf-m, gf-cm"
+
+
+class UnknownUnitError(WrenchSourceError):
+    """A force or torque unit string the driver cannot convert."""
+
+    def __init__(self, kind: str, unit: str, where: str) -> None:
+        self.kind = kind
+        self.unit = unit
+        known = FORCE_NAMES if kind == "force" else TORQUE_NAMES
+        super().__init__(f"{where}: unknown {kind} unit {unit!r}; known: {known}")
+
+
+class CalibrationXmlError(WrenchSourceError):
+    """``netftapi2.xml`` is not XML or lacks a field."""
+
+
+def _normalise(unit: str) -> str:
+    """Lower case without separators: "N-m", "N·m", "N m", "Nm" all become "nm"."""
+    return re.sub(r"[\s\-·.*/_]", "", unit.strip()).lower()
+
+
+def force_factor(unit: str, where: str = "force_units") -> float:
+    """Newtons per one ``unit`` of force ("N", "lbf", "kN", "kgf", ...)."""
+    try:
+        return FORCE_UNITS[_normalise(unit)]
+    except KeyError:
+        raise UnknownUnitError("force", unit, where) from None
+
+
+def torque_factor(unit: str, where: str = "torque_units") -> float:
+    """Newton-metres per one ``unit`` of torque ("N-m", "N-mm", "lbf-in", ...)."""
+    try:
+        return TORQUE_UNITS[_normalise(unit)]
+    except KeyError:
+        raise UnknownUnitError("torque", unit, where) from None
+
+
+@dataclass(frozen=True)
+class Scale:
+    """How counts become SI values: counts per unit and the units, as the sensor reports them.
+
+    Attributes:
+        counts_per_force: counts per force unit (``cfgcpf``).
+        counts_per_torque: counts per torque unit (``cfgcpt``).
+        force_units: the force unit (``scfgfu``), e.g. "N" or "lbf".
+        torque_units: the torque unit (``scfgtu``), e.g. "N-m" or "N-mm".
+        source: where the values came from ("http://.../netftapi2.xml" or "config").
+    """
+
+    counts_per_force: float
+    counts_per_torque: float
+    force_units: str
+    torque_units: str
+    source: str = "config"
+
+    def __post_init__(self) -> None:
+        for name in ("counts_per_force", "counts_per_torque"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise CalibrationXmlError(f"{self.source}: {name} must be a positive number, "
+                                          f"got {value!r}")
+        # Fail on an unknown unit when the scale is made, not on the first record.
+        force_factor(self.force_units, f"{self.source}: force unit")
+        torque_factor(self.torque_units, f"{self.source}: torque unit")
+
+    @property
+    def newtons_per_count(self) -> float:
+        """[N] per count."""
+        return force_factor(self.force_units) / self.counts_per_force
+
+    @property
+    def newton_metres_per_count(self) -> float:
+        """[N·m] per count."""
+        return torque_factor(self.torque_units) / self.counts_per_torque
+
+    def per_count(self) -> NDArray[np.float64]:
+        """[N, N, N, N·m, N·m, N·m] per count, for Fx..Tz."""
+        return np.repeat([self.newtons_per_count, self.newton_metres_per_count], 3)
+
+    def to_wrench(self, counts: tuple[int, ...] | NDArray[np.int64]) -> Wrench:
+        """Counts Fx..Tz -> force [N] and torque [N·m]."""
+        return Wrench.from_array(np.asarray(counts, dtype=float) * self.per_count())
+
+    def to_counts(self, wrench: Wrench) -> tuple[int, int, int, int, int, int]:
+        """Force [N] and torque [N·m] -> counts Fx..Tz, rounded (what a sensor sends)."""
+        counts = np.rint(wrench.as_array() / self.per_count())
+        return tuple(int(c) for c in counts)  # type: ignore[return-value]
+
+
+def parse_netftapi2(xml: bytes | str, source: str = "netftapi2.xml") -> Scale:
+    """The scale of a ``netftapi2.xml`` document (root ``<netft>``).
+
+    Reads ``cfgcpf``, ``cfgcpt``, ``scfgfu`` and ``scfgtu``; tags are matched case-insensitively
+    anywhere in the document.
+
+    Raises:
+        CalibrationXmlError: not XML, or a field missing or not a positive number.
+        UnknownUnitError: a unit string the driver cannot convert.
+    """
+    try:
+        root = ET.fromstring(xml)
+    except ET.ParseError as err:
+        raise CalibrationXmlError(f"{source}: not valid XML ({err})") from err
+    fields: dict[str, str] = {}
+    for elem in root.iter():
+        tag = elem.tag.rsplit("}", 1)[-1].lower()
+        if elem.text is not None and tag not in fields:
+            fields[tag] = elem.text.strip()
+    missing = [f for f in ("cfgcpf", "cfgcpt", "scfgfu", "scfgtu") if not fields.get(f)]
+    if missing:
+        raise CalibrationXmlError(f"{source}: missing {', '.join(missing)} (is this a Net F/T "
+                                  "netftapi2.xml?)")
+    values = {}
+    for name in ("cfgcpf", "cfgcpt"):
+        try:
+            values[name] = float(fields[name])
+        except ValueError:
+            raise CalibrationXmlError(f"{source}: {name} is not a number: "
+                                      f"{fields[name]!r}") from None
+    return Scale(values["cfgcpf"], values["cfgcpt"], fields["scfgfu"], fields["scfgtu"], source)
+
+
+def netftapi2_xml(scale: Scale, rdt_rate_hz: float, buffer_size: int = 1,
+                  product: str = "Simulated Net F/T") -> str:
+    """A minimal ``netftapi2.xml`` for ``scale`` (what the simulated sensor serves)."""
+    return (
+        '<?xml version="1.0" encoding="utf-8"?>\n<netft>\n'
+        f"<prodname>{product}</prodname>\n"
+        f"<cfgcpf>{scale.counts_per_force:.17g}</cfgcpf>\n"
+        f"<cfgcpt>{scale.counts_per_torque:.17g}</cfgcpt>\n"
+        f"<scfgfu>{scale.force_units}</scfgfu>\n"
+        f"<scfgtu>{scale.torque_units}</scfgtu>\n"
+        f"<comrdtrate>{rdt_rate_hz:.17g}</comrdtrate>\n"
+        f"<comrdtbsiz>{buffer_size}</comrdtbsiz>\n"
+        "</netft>\n"
+    )

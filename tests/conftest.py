@@ -1,0 +1,33 @@
+"""Shared fixtures."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, settings
+
+from hgcli import session
+from hgcli.config import GuideConfig, ToolConfig
+
+settings.register_profile("ci", deadline=None, suppress_health_check=[HealthCheck.too_slow])
+settings.load_profile("ci")
+
+ROOT = Path(__file__).resolve().parent.parent
+HOME = np.deg2rad([0.0, 30.0, 0.0, -90.0, 0.0, 60.0, 0.0])
+
+
+@pytest.fixture(scope="session")
+def tool() -> ToolConfig:
+    return session.load_tool("default")
+
+
+@pytest.fixture(scope="session")
+def guide_config() -> GuideConfig:
+    return session.load_guide_config(ROOT / "configs" / "guide.toml")
+
+
+@pytest.fixture(scope="session")
+def kinematics(tool):
+    return session.make_kinematics(tool)

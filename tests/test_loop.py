@@ -1,0 +1,75 @@
+"""The loop with mock plugins: failures make the robot hold and end the run with the reason."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hgcli import loop, session
+from hgcli.errors import NonFiniteSampleError
+from hgcli.plugin_api import PluginContext
+from hgcli.robot_model import read_limits
+from hgcli.testing import MockRobot, MockRobotConfig, ScriptedWrenchConfig, ScriptedWrenchSource
+
+
+class Collect:
+    def __init__(self) -> None:
+        self.ticks: list[loop.Tick] = []
+
+    def write(self, tick: loop.Tick) -> None:
+        self.ticks.append(tick)
+
+    def close(self) -> None:
+        pass
+
+
+def _setup(tool, guide_config, script, robot_cfg=None):
+    ctx = PluginContext(tool=tool)
+    robot = MockRobot(robot_cfg or MockRobotConfig(), ctx)
+    source = ScriptedWrenchSource(ScriptedWrenchConfig(), ctx, script)
+    params = session.control_params(guide_config, tool, read_limits())
+    return robot, source, session.make_kinematics(tool), params
+
+
+def resting_tool_wrench(params):
+    from hgcli.core import compensation
+
+    def script(state, kin):
+        g = compensation.tool_gravity_wrench_in_sensor(kin.R_base_sensor, params.tool)
+        if state.time >= 0.05:
+            return NonFiniteSampleError("test", [np.nan])
+        return g.as_array()
+
+    return script
+
+
+def test_bad_sample_holds_the_last_command(tool, guide_config) -> None:
+    robot, source, kin, params = _setup(tool, guide_config, None)
+    source.script = resting_tool_wrench(params)
+    sink = Collect()
+    with robot, source:
+        out = loop.run(robot, source, kin, params, [sink])
+    assert not out.ok and "non-finite test sample" in out.reason
+    assert len(robot.holds) == 1
+    np.testing.assert_array_equal(robot.holds[0], robot.commands[-2])
+    assert sink.ticks[-1].state.time < 0.05
+
+
+def test_lost_connection_ends_the_run(tool, guide_config) -> None:
+    robot, source, kin, params = _setup(tool, guide_config, None, MockRobotConfig(fail_after=20))
+    source.script = lambda state, k: resting_tool_wrench(params)(state, k) if state.time < 1 else None
+    with robot, source:
+        out = loop.run(robot, source, kin, params, [])
+    assert not out.ok and out.reason == "robot: mock connection lost"
+    assert out.ticks == 20  # 20 successful reads, one tick each
+
+
+def test_stop_condition(tool, guide_config) -> None:
+    robot, source, kin, params = _setup(tool, guide_config, None)
+    source.script = lambda state, k: np.concatenate(
+        [k.R_base_sensor.T @ (params.tool.mass * params.tool.gravity_in_base), np.cross(
+            params.tool.com_in_sensor, k.R_base_sensor.T @ (params.tool.mass * params.tool.gravity_in_base))])
+    with robot, source:
+        out = loop.run(robot, source, kin, params, [], lambda s: "enough" if s.time >= 0.1 else None)
+    assert out.ok and out.reason == "enough"
+    # Nothing touched the tool: every command equals the start.
+    np.testing.assert_allclose(robot.commands[-1], robot.commands[0], atol=1e-12)
