@@ -111,13 +111,30 @@ class HoldConfig(Strict):
 
 
 class AxisLockConfig(Strict):
-    """Which axes may move: x, y, z, rx, ry, rz in the base or the tool frame."""
+    """Which axes may move: x, y, z, rx, ry, rz in the base, the tool or a user frame."""
 
-    frame: Literal["base", "tool"] = "base"
+    frame: Literal["base", "tool", "user"] = "base"
     free: list[Literal["x", "y", "z", "rx", "ry", "rz"]] = ["x", "y", "z", "rx", "ry", "rz"]
+    user_rpy_deg: Vec3 = Field(default=[0.0, 0.0, 0.0],
+                               description="orientation of the user frame in the base frame")
 
     def mask(self) -> np.ndarray:
         return np.array([1.0 if a in self.free else 0.0 for a in ("x", "y", "z", "rx", "ry", "rz")])
+
+
+class RedundancyConfig(Strict):
+    """The null-space task of the 7th joint: keep the posture, stay away from joint limits."""
+
+    gain: float = Field(2.0, ge=0.0, le=50.0, description="[1/s]; 0 = off")
+
+
+class WatchdogConfig(Strict):
+    """Conditions that make the robot hold and the run stop."""
+
+    stale_wrench_s: float = Field(0.02, gt=0.0, description="newest wrench older than this [s]")
+    stale_state_ticks: int = Field(5, ge=1, description="robot time not advancing for N ticks")
+    max_hand_force: float = Field(150.0, gt=0.0, description="collision threshold [N]")
+    max_hand_torque: float = Field(20.0, gt=0.0, description="collision threshold [N m]")
 
 
 class GuideConfig(Strict):
@@ -126,11 +143,15 @@ class GuideConfig(Strict):
     rate_hz: float = Field(1000.0, gt=10.0, le=5000.0)
     mode: Literal["precision", "exclusive", "free"] = "precision"
     hysteresis: float = Field(0.15, ge=0.0, le=2.0)
+    switch_dwell_s: float = Field(0.05, ge=0.0, le=1.0,
+                                  description="a rival axis or group must win this long [s]")
     translation: DeadbandConfig = DeadbandConfig(threshold=3.0, damping=200.0)
     rotation: DeadbandConfig = DeadbandConfig(threshold=0.4, damping=2.0)
     limits: LimitsConfig = LimitsConfig()
     hold: HoldConfig = HoldConfig()
     axes: AxisLockConfig = AxisLockConfig()
+    redundancy: RedundancyConfig = RedundancyConfig()
+    watchdog: WatchdogConfig = WatchdogConfig()
 
 
 def format_validation_error(err: ValidationError) -> list[str]:

@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
 import json
+import signal
+import threading
+from collections.abc import Iterator
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -13,7 +17,7 @@ import numpy as np
 
 from hgcli import loop, session
 from hgcli.config import GuideConfig, ToolConfig
-from hgcli.core import pathstats
+from hgcli.core import controller, pathstats
 from hgcli.plugin_api import PluginContext, RobotState
 from hgcli.recording import read_recording
 from hgcli.sinks import RecordingSink
@@ -62,24 +66,50 @@ def run_guide(req: GuideRequest) -> dict[str, Any]:
             return f"duration {req.duration:g} s reached"
         return robot.finished
 
+    wd = req.guide.watchdog
+    watchdog = loop.Watchdog(wd.stale_wrench_s, wd.stale_state_ticks, wd.max_hand_force,
+                             wd.max_hand_torque)
     try:
-        with robot, source:
+        with robot, source, _sigterm_stops():
             outcome = loop.run(robot, source, kinematics, params, sinks, should_stop,
-                               feedback=req.guide.hold.feedback)
+                               feedback=req.guide.hold.feedback, watchdog=watchdog)
             status = {"robot": robot.status(), "wrench": source.status()}
     finally:
         for s in sinks:
             s.close()
-    summary = summarize_run(recording_path, outcome, req.guide.rate_hz)
+    summary = summarize_run(recording_path, outcome, req.guide.rate_hz, params)
     summary["status"] = status
     (req.out / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n",
                                           encoding="utf-8")
     return summary
 
 
-def summarize_run(recording_path: Path, outcome: loop.RunOutcome, rate_hz: float) -> dict[str, Any]:
+@contextlib.contextmanager
+def _sigterm_stops() -> Iterator[None]:
+    """SIGTERM ends the run as Ctrl-C does: the robot holds and the recording is flushed."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt("terminated (SIGTERM)")
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def summarize_run(recording_path: Path, outcome: loop.RunOutcome, rate_hz: float,
+                  params: controller.ControlParams) -> dict[str, Any]:
     rec = read_recording(recording_path)
     ps = pathstats.summarize(rec.time, rec.tcp_position, rec.tcp_quaternion)
+    ms = pathstats.motion_stats(
+        rec.time, rec.block("q_cmd_", [str(i) for i in range(1, 8)]),
+        rec.block("", ["vx", "vy", "vz", "wx", "wy", "wz"]), rec["axis"], rec["rotation"],
+        rec["sigma_min"], params.q_min, params.q_max, params.qdot_max)
+    near = ms.min_sigma < params.sigma_threshold
     compute = rec["tick_compute"] if len(rec) else np.zeros(1)
     axes = "xyz"
     return {
@@ -99,4 +129,12 @@ def summarize_run(recording_path: Path, outcome: loop.RunOutcome, rate_hz: float
         "tick_compute_median_us": float(np.median(compute) * 1e6),
         "tick_compute_p99_us": float(np.percentile(compute, 99) * 1e6),
         "events": outcome.events,
+        "group_switches": ms.group_switches,
+        "peak_linear_acceleration": ms.peak_linear_acceleration,
+        "peak_angular_acceleration": ms.peak_angular_acceleration,
+        "peak_joint_speed_ratio": ms.peak_joint_speed_ratio,
+        "closest_joint_limit_deg": float(np.degrees(ms.closest_limit)),
+        "closest_joint_limit_joint": f"A{ms.closest_limit_joint + 1}",
+        "min_sigma": ms.min_sigma,
+        "singularity": "near (damped)" if near else "clear",
     }

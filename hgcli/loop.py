@@ -32,6 +32,31 @@ class Tick(NamedTuple):
     period_s: float  # wall time since the previous tick started [s]
 
 
+@dataclass(frozen=True)
+class Watchdog:
+    """Conditions that make the robot hold and the run stop (see GuideConfig.watchdog)."""
+
+    stale_wrench_s: float = 0.02
+    stale_state_ticks: int = 5
+    max_hand_force: float = 150.0
+    max_hand_torque: float = 20.0
+
+    def check(self, state: RobotState, sample: WrenchSample, result: controller.StepResult,
+              frozen_ticks: int) -> str | None:
+        if state.time - sample.time > self.stale_wrench_s:
+            return (f"wrench source: newest sample is {1e3 * (state.time - sample.time):.1f} ms "
+                    f"old (limit {1e3 * self.stale_wrench_s:.1f} ms)")
+        if frozen_ticks >= self.stale_state_ticks:
+            return f"robot: state time has not advanced for {frozen_ticks} ticks"
+        f = float(np.linalg.norm(result.hand_in_sensor.force))
+        if f > self.max_hand_force:
+            return f"collision: hand force {f:.1f} N above {self.max_hand_force:g} N"
+        t = float(np.linalg.norm(result.hand_in_sensor.torque))
+        if t > self.max_hand_torque:
+            return f"collision: hand torque {t:.1f} N·m above {self.max_hand_torque:g} N·m"
+        return None
+
+
 class Sink(Protocol):
     def write(self, tick: Tick) -> None: ...
 
@@ -58,6 +83,7 @@ def run(
     sinks: Sequence[Sink] = (),
     should_stop: Callable[[RobotState], str | None] = lambda state: None,
     feedback: str = "measured",
+    watchdog: Watchdog | None = None,
 ) -> RunOutcome:
     """Run hand-guiding until ``should_stop`` names a reason, a plugin fails, or Ctrl-C.
 
@@ -76,10 +102,15 @@ def run(
     outcome = RunOutcome(reason="", ok=True, ticks=0)
     previous_start = time.perf_counter()
     index = 0
+    frozen = 0
+    previous_time = state.time
+    watchdog = watchdog or Watchdog()
     try:
         while True:
             if index > 0:
                 state = robot.read()
+                frozen = frozen + 1 if state.time <= previous_time else 0
+                previous_time = state.time
             start = time.perf_counter()
             if index > 0:
                 kin = kinematics.compute(state.q)
@@ -100,6 +131,11 @@ def run(
                 robot.hold(last_command)
                 outcome.reason, outcome.ok = "control law produced a non-finite command", False
                 break
+            alarm = watchdog.check(state, sample, result, frozen)
+            if alarm:
+                robot.hold(last_command)
+                outcome.reason, outcome.ok = alarm, False
+                break
             robot.command(result.q_command)
             last_command = result.q_command
             cstate = result.state
@@ -116,11 +152,11 @@ def run(
             index += 1
     except DriverError as err:
         outcome.reason, outcome.ok = f"robot: {err}", False
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as err:
         try:
             robot.hold(last_command)
         except HgError:
             pass
-        outcome.reason, outcome.ok = "interrupted (Ctrl-C)", True
+        outcome.reason, outcome.ok = str(err) or "interrupted (Ctrl-C)", True
     outcome.ticks = index
     return outcome

@@ -12,6 +12,7 @@ import numpy as np
 from hgcli import registry
 from hgcli.config import GuideConfig, ToolConfig, load, read_toml, resolve, validate
 from hgcli.core import compensation, controller
+from hgcli.core.spatial import rpy_to_matrix
 from hgcli.kinematics import Kinematics
 from hgcli.plugin_api import PluginContext, RobotDriver, WrenchSource
 from hgcli.robot_model import JointLimits, read_limits
@@ -67,6 +68,10 @@ def control_params(cfg: GuideConfig, tool: ToolConfig, limits: JointLimits) -> c
         feedforward_rest_cutoff_hz=cfg.hold.feedforward_rest_cutoff_hz,
         axis_mask=cfg.axes.mask(),
         axis_mask_in_tool=cfg.axes.frame == "tool",
+        R_base_user=(rpy_to_matrix(np.deg2rad(cfg.axes.user_rpy_deg)) if cfg.axes.frame == "user"
+                     else None),
+        nullspace_gain=cfg.redundancy.gain,
+        switch_dwell=cfg.switch_dwell_s,
     )
 
 

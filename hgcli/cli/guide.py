@@ -76,6 +76,11 @@ def format_summary(s: dict) -> str:
         f"main axis: {s['main_axis']};  max deviation off it: "
         + ", ".join(f"{a} {v:.4f} mm" for a, v in s["max_cross_deviation_mm"].items()),
         f"max orientation change: {s['max_rotation_deg']:.4f} deg",
+        f"motion groups: {s['group_switches']} switches; peak acceleration "
+        f"{s['peak_linear_acceleration']:.2f} m/s^2, {s['peak_angular_acceleration']:.2f} rad/s^2",
+        f"joints: peak speed {100 * s['peak_joint_speed_ratio']:.0f} % of limit, closest to a "
+        f"limit {s['closest_joint_limit_deg']:.1f} deg ({s['closest_joint_limit_joint']}); "
+        f"singularity: {s['singularity']} (min sigma {s['min_sigma']:.3f})",
         f"recording: {s['recording']}",
     ]
     if s.get("events"):

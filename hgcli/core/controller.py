@@ -77,6 +77,9 @@ class ControlParams:
     feedforward_rest_cutoff_hz: float = 0.2  # the same while the admittance twist is zero [Hz]
     axis_mask: Array = field(default_factory=lambda: np.ones(6))  # 1 free, 0 locked
     axis_mask_in_tool: bool = False  # mask given in the TCP frame instead of the base frame
+    R_base_user: Array | None = None  # mask given in this user frame (overrides the above)
+    nullspace_gain: float = 0.0  # [1/s]: redundancy task, 0 = off
+    switch_dwell: float = 0.0  # [s]: a rival axis/group must win this long before it takes over
 
 
 @dataclass(frozen=True)
@@ -98,6 +101,9 @@ class ControlState:
     axis: int = groups.NO_AXIS
     rotation: groups.Rotation = groups.Rotation.NONE
     ff_wrench: Array | None = None  # low-passed wrench (sensor frame, bias removed)
+    q_rest: Array | None = None  # the posture the null-space task keeps (start posture)
+    pending: tuple[int, int] = (groups.NO_AXIS, 0)  # rival translation axis, ticks it has won
+    pending_rotation: tuple[int, int] = (0, 0)  # rival rotation group, ticks it has won
 
 
 class StepResult(NamedTuple):
@@ -109,8 +115,8 @@ class StepResult(NamedTuple):
     force_cmd_base: Array  # eq. (4) [N]
     moment_cmd_base: Array  # eq. (11) [N·m], about the grip point
     twist: Twist  # the commanded twist incl. hold correction [m/s, rad/s]
-    axis: int
-    rotation: groups.Rotation
+    axis: int  # the translation axis that moves this tick (-1: none, below the dead-band)
+    rotation: groups.Rotation  # the rotation group that moves this tick
     sigma_min: float
     damping: float
     speed_scale: float
@@ -154,36 +160,66 @@ def initial_state(
         q_cmd = q_cmd + deflection(kin, ff, params.joint_stiffness)
     return ControlState(
         q_cmd=q_cmd, p_ref=kin.p_base_tcp.copy(), R_ref=kin.R_base_tcp.copy(),
-        twist=np.zeros(6), ff_wrench=ff,
+        twist=np.zeros(6), ff_wrench=ff, q_rest=q_cmd.copy(),
     )
 
 
 def _mask_matrix(params: ControlParams, R_base_tcp: Array) -> tuple[Array, Array]:
     lin, ang = np.diag(params.axis_mask[:3]), np.diag(params.axis_mask[3:])
+    if params.R_base_user is not None:
+        R = params.R_base_user
+        return R @ lin @ R.T, R @ ang @ R.T
     if params.axis_mask_in_tool:
         return R_base_tcp @ lin @ R_base_tcp.T, R_base_tcp @ ang @ R_base_tcp.T
     return lin, ang
 
 
+def _latch(candidate: int, current: int, none: int, pending: tuple[int, int],
+           dwell_ticks: int) -> tuple[int, tuple[int, int]]:
+    """Switch from ``current`` to ``candidate`` only after it has won ``dwell_ticks`` in a row."""
+    if candidate == current or current == none or candidate == none or dwell_ticks <= 1:
+        return candidate, (none, 0)
+    rival, count = pending
+    count = count + 1 if rival == candidate else 1
+    if count >= dwell_ticks:
+        return candidate, (none, 0)
+    return current, (candidate, count)
+
+
 def select_motion(
     force_base: Array, moment_sensor: Array, R_base_sensor: Array, params: ControlParams,
     previous: ControlState,
-) -> tuple[groups.TranslationCommand, groups.RotationCommand]:
-    """Stage 3: the force and moment commands of the chosen mode (base frame)."""
+) -> tuple[groups.TranslationCommand, groups.RotationCommand, tuple[int, int], tuple[int, int]]:
+    """Stage 3: the force and moment commands of the chosen mode (base frame).
+
+    Returns also the latching state (rival and count) of the translation and rotation choice.
+    """
     if params.mode is Mode.FREE:
         moment_base = R_base_sensor @ moment_sensor
         return (groups.TranslationCommand(force_base, groups.NO_AXIS),
-                groups.RotationCommand(moment_base, groups.Rotation.NONE))
+                groups.RotationCommand(moment_base, groups.Rotation.NONE),
+                (groups.NO_AXIS, 0), (0, 0))
+    dwell = int(round(params.switch_dwell / params.dt))
     trans = groups.select_translation(force_base, previous.axis, params.hysteresis)
+    axis, pending = _latch(trans.axis, previous.axis, groups.NO_AXIS, previous.pending, dwell)
+    if axis != trans.axis:
+        kept = np.zeros(3)
+        kept[axis] = force_base[axis]
+        trans = groups.TranslationCommand(kept, axis)
     m_xy, m_z = groups.split_moment(moment_sensor, R_base_sensor)
     rot = groups.select_rotation(m_xy, m_z, previous.rotation, params.hysteresis)
+    group, pending_rot = _latch(int(rot.group), int(previous.rotation), 0,
+                                previous.pending_rotation, dwell)
+    if group != int(rot.group):
+        rot = groups.RotationCommand(m_xy if group == groups.Rotation.TILT else m_z,
+                                     groups.Rotation(group))
     if params.mode is Mode.EXCLUSIVE:
         # Priority spin > tilt > translation, each only if above its threshold.
         if rot.group != groups.Rotation.NONE and norm(rot.moment) > params.rotation.threshold:
             trans = groups.TranslationCommand(np.zeros(3), groups.NO_AXIS)
         else:
             rot = groups.RotationCommand(np.zeros(3), groups.Rotation.NONE)
-    return trans, rot
+    return trans, rot, pending, pending_rot
 
 
 def step(
@@ -219,7 +255,8 @@ def step(
     moment_sensor = kin.R_base_sensor.T @ (ang_mask @ (kin.R_base_sensor @ at_grip.torque))
 
     # 3: motion groups.
-    trans, rot = select_motion(force_base, moment_sensor, kin.R_base_sensor, params, state)
+    trans, rot, pending, pending_rot = select_motion(force_base, moment_sensor,
+                                                     kin.R_base_sensor, params, state)
 
     # 4: dead-band admittance, eq. (18)-(20), then speed cap and bounded acceleration.
     v = admittance.deadband_velocity(trans.force, params.translation.threshold,
@@ -239,12 +276,17 @@ def step(
     # 6: eq. (21), limits, integration.
     sol = ik.damped_pseudo_inverse(kc.J_base_tcp, twist, params.sigma_threshold,
                                    params.max_damping)
+    qdot_task = sol.qdot
+    if params.nullspace_gain > 0.0 and state.q_rest is not None:
+        qdot_task = qdot_task + ik.nullspace_velocity(
+            sol.nullspace, state.q_cmd, state.q_rest, params.nullspace_gain, params.q_min,
+            params.q_max, params.soft_margin)
     scale = min(
-        ik.speed_scale(sol.qdot, params.qdot_max),
-        ik.limit_margin_scale(state.q_cmd, sol.qdot, params.q_min, params.q_max, params.qdot_max,
-                              params.soft_margin, params.hard_margin),
+        ik.speed_scale(qdot_task, params.qdot_max),
+        ik.limit_margin_scale(state.q_cmd, qdot_task, params.q_min, params.q_max,
+                              params.qdot_max, params.soft_margin, params.hard_margin),
     )
-    qdot = sol.qdot * scale
+    qdot = qdot_task * scale
     q_cmd = state.q_cmd + qdot * dt
     # The reference moves only as far as the robot was allowed to move.
     p_ref = state.p_ref + v * scale * dt
@@ -265,11 +307,15 @@ def step(
 
     new_state = replace(state, q_cmd=q_cmd, p_ref=p_ref, R_ref=R_ref,
                         twist=np.concatenate([v * scale, w * scale]),
-                        axis=trans.axis, rotation=rot.group, ff_wrench=ff)
+                        axis=trans.axis if np.any(v) else groups.NO_AXIS,
+                        rotation=rot.group if np.any(w) else groups.Rotation.NONE,
+                        ff_wrench=ff, pending=pending, pending_rotation=pending_rot)
     return StepResult(
         state=new_state, q_command=q_command, hand_in_sensor=hand,
         force_cmd_base=trans.force, moment_cmd_base=rot.moment,
-        twist=Twist(twist[:3] * scale, twist[3:] * scale), axis=trans.axis, rotation=rot.group,
+        twist=Twist(twist[:3] * scale, twist[3:] * scale),
+        axis=trans.axis if np.any(v) else groups.NO_AXIS,
+        rotation=rot.group if np.any(w) else groups.Rotation.NONE,
         sigma_min=sol.sigma_min, damping=sol.damping, speed_scale=scale,
     )
 

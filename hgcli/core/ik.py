@@ -30,6 +30,7 @@ class JointVelocity(NamedTuple):
     qdot: Array
     sigma_min: float
     damping: float
+    nullspace: Array  # n x n projector onto the null space of J (I - J^+ J)
 
 
 def adaptive_damping(sigma_min: float, sigma_threshold: float, max_damping: float) -> float:
@@ -58,7 +59,25 @@ def damped_pseudo_inverse(
     lam = adaptive_damping(sigma_min, sigma_threshold, max_damping)
     gains = s / (s * s + lam * lam)
     qdot = Vt.T @ (gains * (U.T @ twist))
-    return JointVelocity(qdot, sigma_min, lam)
+    nullspace = np.eye(J.shape[1]) - Vt.T @ Vt
+    return JointVelocity(qdot, sigma_min, lam, nullspace)
+
+
+def nullspace_velocity(
+    nullspace: Array, q: Array, q_rest: Array, gain: float, q_min: Array, q_max: Array,
+    soft_margin: float,
+) -> Array:
+    """A joint velocity in the null space of J that leaves the TCP still [rad/s].
+
+    It pulls the joints towards ``q_rest`` (the posture the operator left the arm in) with
+    ``gain`` [1/s], and pushes every joint that is within ``soft_margin`` of a limit back towards
+    the inside of its range, harder the closer it is.
+    """
+    pull = gain * (q_rest - q)
+    to_max, to_min = q_max - q, q - q_min
+    push = np.where(to_max < soft_margin, -(soft_margin - to_max), 0.0)
+    push = push + np.where(to_min < soft_margin, soft_margin - to_min, 0.0)
+    return nullspace @ (pull + 4.0 * gain * push)
 
 
 def speed_scale(qdot: Array, qdot_max: Array) -> float:
@@ -80,9 +99,9 @@ def limit_margin_scale(
     """
     scale = 1.0
     for i in range(len(q)):
-        if qdot[i] > 0.0:
+        if qdot[i] > 1e-12:
             distance = q_max[i] - q[i]
-        elif qdot[i] < 0.0:
+        elif qdot[i] < -1e-12:
             distance = q[i] - q_min[i]
         else:
             continue

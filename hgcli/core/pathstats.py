@@ -44,3 +44,58 @@ def summarize(t: NDArray[np.float64], p: NDArray[np.float64], quat: NDArray[np.f
     rot = max(rot, rotation_angle(R0.T @ quat_wxyz_to_matrix(quat[-1])))
     length = float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1))) if len(p) > 1 else 0.0
     return PathSummary(float(t[-1] - t[0]), length, disp, main, cross, rot)
+
+
+class MotionStats(NamedTuple):
+    """Attributes:
+    group_switches: changes of the selected translation axis or rotation group (ignoring
+        "none" in between: x, none, x is no switch; x, none, y is one).
+    peak_linear_acceleration: of the commanded TCP linear velocity [m/s^2].
+    peak_angular_acceleration: [rad/s^2].
+    peak_joint_speed_ratio: max over joints and time of |q_dot| / q_dot_max of the command.
+    closest_limit: smallest distance of any commanded joint to its range limit [rad].
+    closest_limit_joint: which joint (0-based).
+    min_sigma: smallest singular value of the TCP Jacobian seen.
+    """
+
+    group_switches: int
+    peak_linear_acceleration: float
+    peak_angular_acceleration: float
+    peak_joint_speed_ratio: float
+    closest_limit: float
+    closest_limit_joint: int
+    min_sigma: float
+
+
+def count_switches(labels: NDArray[np.float64], none: float) -> int:
+    """Changes between different non-``none`` labels, skipping ``none`` runs."""
+    active = labels[labels != none]
+    if len(active) < 2:
+        return 0
+    return int(np.count_nonzero(np.diff(active) != 0))
+
+
+def motion_stats(
+    t: NDArray[np.float64], q_cmd: NDArray[np.float64], twist: NDArray[np.float64],
+    axis: NDArray[np.float64], rotation: NDArray[np.float64], sigma: NDArray[np.float64],
+    q_min: NDArray[np.float64], q_max: NDArray[np.float64], qdot_max: NDArray[np.float64],
+) -> MotionStats:
+    """Statistics of the commanded motion: switches, accelerations, limits, singularity."""
+    if len(t) < 3:
+        return MotionStats(0, 0.0, 0.0, 0.0, float("inf"), -1, float("inf"))
+    dt = np.diff(t)
+    dt[dt <= 0] = np.nan
+    acc = np.diff(twist, axis=0) / dt[:, None]
+    qdot = np.abs(np.diff(q_cmd, axis=0) / dt[:, None]) / qdot_max
+    distance = np.minimum(q_cmd - q_min, q_max - q_cmd)
+    k = np.unravel_index(np.argmin(distance), distance.shape)
+    switches = count_switches(axis, -1.0) + count_switches(rotation, 0.0)
+    return MotionStats(
+        switches,
+        float(np.nanmax(np.linalg.norm(acc[:, :3], axis=1))),
+        float(np.nanmax(np.linalg.norm(acc[:, 3:], axis=1))),
+        float(np.nanmax(qdot)),
+        float(distance[k]),
+        int(k[1]),
+        float(np.min(sigma)),
+    )
