@@ -93,8 +93,10 @@ class LimitsConfig(Strict):
     max_angular_acceleration: float = Field(4.0, gt=0.0, description="[rad/s^2]")
     soft_margin_deg: float = Field(10.0, ge=0.0)
     hard_margin_deg: float = Field(2.0, ge=0.0)
-    sigma_threshold: float = Field(0.04, ge=0.0)
+    sigma_threshold: float = Field(0.04, ge=0.0, description="damping starts below this sigma_min")
     max_damping: float = Field(0.04, ge=0.0)
+    sigma_slow: float = Field(0.08, ge=0.0, description="motion into a singularity slows here")
+    sigma_stop: float = Field(0.03, ge=0.0, description="and stops here")
 
 
 class HoldConfig(Strict):

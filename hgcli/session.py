@@ -62,6 +62,8 @@ def control_params(cfg: GuideConfig, tool: ToolConfig, limits: JointLimits) -> c
         hard_margin=np.deg2rad(lim.hard_margin_deg),
         sigma_threshold=lim.sigma_threshold,
         max_damping=lim.max_damping,
+        sigma_slow=lim.sigma_slow,
+        sigma_stop=lim.sigma_stop,
         joint_stiffness=(np.full(7, cfg.hold.joint_stiffness) if cfg.hold.deflection_feedforward
                          else None),
         feedforward_cutoff_hz=cfg.hold.feedforward_cutoff_hz,

@@ -46,7 +46,7 @@ def test_limit_margin_never_crosses(q0, qdot0) -> None:
     q = np.full(7, q0)
     qdot = np.full(7, qdot0)
     hard = np.deg2rad(2.0)
-    s = ik.limit_margin_scale(q, qdot, q_min, q_max, np.full(7, 3.0), np.deg2rad(10.0), hard)
+    s = ik.limit_margin_scale(q, qdot, q_min, q_max, np.deg2rad(10.0), hard)
     assert 0.0 <= s <= 1.0
     # Within the hard margin, motion towards the limit is stopped.
     if qdot0 > 0 and q_max[0] - q0 <= hard:

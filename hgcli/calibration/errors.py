@@ -63,13 +63,14 @@ class ResidualError(CalibrationError):
         worst_pose: label of the pose with the largest normalized residual.
     """
 
-    def __init__(self, axes: Iterable[str], worst_pose: str) -> None:
+    def __init__(self, axes: Iterable[str], worst_pose: str, hint: str = "") -> None:
         self.axes = list(axes)
         self.worst_pose = worst_pose
+        causes = hint or ("the tool was touched or moving, a cable pulls on it, or the sensor "
+                          "mounting rotation is wrong")
         super().__init__(
             "residuals far above the sensor noise (" + "; ".join(self.axes) + f"), worst at "
-            f"{worst_pose}: the tool was touched or moving, a cable pulls on it, or the sensor "
-            "mounting rotation is wrong; nothing was written")
+            f"{worst_pose}: {causes}; nothing was written")
 
 
 class CalibrationAborted(CalibrationError):

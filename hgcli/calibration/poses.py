@@ -216,7 +216,7 @@ def _best_solution(targets: list[Array], kin: Kinematics, previous: Array, q_sta
     best_cost = np.inf
     problem = "out of reach"
     for T in targets:
-        for seed in (previous, q_start):
+        for seed in (previous, q_start):  # the start pose only when the previous one fails
             sol = solve_flange_pose(kin, T, seed, limits)
             if not sol.converged:
                 problem = (f"out of reach (inverse kinematics ends {sol.position_error * 1e3:.1f}"
@@ -230,4 +230,5 @@ def _best_solution(targets: list[Array], kin: Kinematics, previous: Array, q_sta
             cost = float(np.max(np.abs(sol.q - previous) / limits.qdot_max))
             if cost < best_cost:
                 best, best_cost = sol.q, cost
+            break
     return best, problem

@@ -8,6 +8,7 @@ from pathlib import Path
 import typer
 
 from hgcli.cli import common
+from hgcli.viz import options as rerun_options
 
 
 def guide(
@@ -36,6 +37,9 @@ def guide(
     wrench_config: Path = common.WRENCH_CONFIG,
     out: Path = common.OUT,
     seed: int = common.SEED,
+    rerun: rerun_options.RerunMode = rerun_options.MODE,
+    rerun_file: Path = rerun_options.FILE,
+    rerun_url: str = rerun_options.URL,
 ) -> None:
     """Hand-guide the robot: the tool moves along one base axis, tilts or spins, as pushed.
 
@@ -52,13 +56,29 @@ def guide(
     robot_options = session.options_from(robot_config)
     if viewer:
         robot_options["viewer"] = True
+    viz_options = rerun_options.RerunOptions.from_cli(rerun, rerun_file, rerun_url)
     req = GuideRequest(
         robot=robot, wrench=wrench, tool=session.load_tool(tool), guide=guide_cfg,
         scenario=scenario, duration=duration, robot_options=robot_options,
         wrench_options=session.options_from(wrench_config), out=common.run_dir(out, "guide"),
         seed=seed,
     )
-    summary = run_guide(req)
+    rerun_sink = None
+    if viz_options.enabled:
+        from hgcli.viz.sink import open_sink
+
+        rerun_sink = open_sink(viz_options, req.out, req.tool, f"guide {req.out.name}")
+        if rerun_sink is not None:
+            req.extra_sinks.append(rerun_sink)
+    try:
+        summary = run_guide(req)
+    finally:
+        if rerun_sink is not None:
+            rerun_sink.close()  # idempotent; run_guide closes it on every normal end
+    if rerun_sink is not None:
+        summary["rerun"] = rerun_sink.summary()
+        (req.out / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n",
+                                              encoding="utf-8")
     typer.echo(format_summary(summary))
     if not summary["ok"]:
         raise typer.Exit(1)
@@ -83,6 +103,8 @@ def format_summary(s: dict) -> str:
         f"singularity: {s['singularity']} (min sigma {s['min_sigma']:.3f})",
         f"recording: {s['recording']}",
     ]
+    if s.get("rerun"):
+        lines.append(f"rerun: {s['rerun']['to']}")
     if s.get("events"):
         lines.append(f"events: {len(s['events'])} ({', '.join(e for _, e in s['events'][:5])})")
     return "\n".join(lines)

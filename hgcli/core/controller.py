@@ -72,6 +72,8 @@ class ControlParams:
     hard_margin: float = np.deg2rad(2.0)  # [rad]
     sigma_threshold: float = 0.04
     max_damping: float = 0.04
+    sigma_slow: float = 0.08  # below this, motion into a singularity slows down
+    sigma_stop: float = 0.03  # and stops here
     joint_stiffness: Array | None = None  # [N·m/rad]; None: no deflection feed-forward
     feedforward_cutoff_hz: float = 2.0  # low-pass of the wrench the feed-forward uses [Hz]
     feedforward_rest_cutoff_hz: float = 0.2  # the same while the admittance twist is zero [Hz]
@@ -104,6 +106,7 @@ class ControlState:
     q_rest: Array | None = None  # the posture the null-space task keeps (start posture)
     pending: tuple[int, int] = (groups.NO_AXIS, 0)  # rival translation axis, ticks it has won
     pending_rotation: tuple[int, int] = (0, 0)  # rival rotation group, ticks it has won
+    sigma: float = float("inf")  # smallest singular value of J at the previous tick
 
 
 class StepResult(NamedTuple):
@@ -284,7 +287,8 @@ def step(
     scale = min(
         ik.speed_scale(qdot_task, params.qdot_max),
         ik.limit_margin_scale(state.q_cmd, qdot_task, params.q_min, params.q_max,
-                              params.qdot_max, params.soft_margin, params.hard_margin),
+                              params.soft_margin, params.hard_margin),
+        ik.singularity_scale(sol.sigma_min, state.sigma, params.sigma_slow, params.sigma_stop),
     )
     qdot = qdot_task * scale
     q_cmd = state.q_cmd + qdot * dt
@@ -309,7 +313,8 @@ def step(
                         twist=np.concatenate([v * scale, w * scale]),
                         axis=trans.axis if np.any(v) else groups.NO_AXIS,
                         rotation=rot.group if np.any(w) else groups.Rotation.NONE,
-                        ff_wrench=ff, pending=pending, pending_rotation=pending_rot)
+                        ff_wrench=ff, pending=pending, pending_rotation=pending_rot,
+                        sigma=sol.sigma_min)
     return StepResult(
         state=new_state, q_command=q_command, hand_in_sensor=hand,
         force_cmd_base=trans.force, moment_cmd_base=rot.moment,

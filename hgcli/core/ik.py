@@ -87,17 +87,17 @@ def speed_scale(qdot: Array, qdot_max: Array) -> float:
 
 
 def limit_margin_scale(
-    q: Array, qdot: Array, q_min: Array, q_max: Array, qdot_max: Array,
-    soft_margin: float, hard_margin: float,
+    q: Array, qdot: Array, q_min: Array, q_max: Array, soft_margin: float, hard_margin: float,
 ) -> float:
     """A factor in [0, 1] that slows motion towards a joint limit: the haptic cue near limits.
 
-    Within ``soft_margin`` [rad] of a limit, the speed allowed towards it falls linearly from the
-    joint's speed limit to zero at ``hard_margin`` [rad], so the limit is never crossed. Motion
-    away from the limit is not slowed. The whole q_dot is scaled (the TCP keeps its direction):
-    the operator feels the damping rise.
+    For every joint moving towards a limit within ``soft_margin`` [rad] of it, the factor falls
+    linearly with the distance, to zero at ``hard_margin`` [rad]. The whole q_dot is scaled (the
+    TCP keeps its direction), so the operator feels the damping rise; the joint approaches the
+    hard margin exponentially and never crosses it. Motion away from a limit is not slowed.
     """
     scale = 1.0
+    span = max(soft_margin - hard_margin, 1e-9)
     for i in range(len(q)):
         if qdot[i] > 1e-12:
             distance = q_max[i] - q[i]
@@ -105,10 +105,22 @@ def limit_margin_scale(
             distance = q[i] - q_min[i]
         else:
             continue
-        span = max(soft_margin - hard_margin, 1e-9)
-        allowed = qdot_max[i] * min(1.0, max(0.0, (distance - hard_margin) / span))
-        scale = min(scale, allowed / abs(qdot[i]))
-    return max(scale, 0.0)
+        scale = min(scale, max(0.0, (distance - hard_margin) / span))
+    return scale
+
+
+def singularity_scale(sigma: float, sigma_previous: float, sigma_slow: float,
+                      sigma_stop: float) -> float:
+    """A factor in [0, 1] that slows motion into a singularity, the way joint limits do.
+
+    While the smallest singular value falls (sigma < sigma_previous) below ``sigma_slow``, the
+    factor falls linearly to zero at ``sigma_stop``; motion that leaves the singularity is not
+    slowed. Without it the damped inverse, at the edge of the workspace, trades the locked axes
+    for the pushed one (the TCP sags instead of stopping).
+    """
+    if sigma >= sigma_previous or sigma >= sigma_slow:
+        return 1.0
+    return min(1.0, max(0.0, (sigma - sigma_stop) / max(sigma_slow - sigma_stop, 1e-12)))
 
 
 def clamp_norm(v: Array, limit: float) -> Array:

@@ -129,16 +129,19 @@ def tcp_angular_speed(t: Array, quat: Array, window: float = 0.0) -> Array:
 def motion_segments(t: Array, p: Array, quat: Array, params: SegmentParams) -> list[Interval]:
     """The intervals in which the TCP moves (translates or rotates)."""
     moving = (tcp_speed(t, p, params.smooth) > params.speed_on) | (
-        tcp_angular_speed(t, quat, params.smooth) > params.angular_speed_on)
+        tcp_angular_speed(t, quat, params.smooth) > params.angular_speed_on
+    )
     found = merge_close(runs_of(moving), t, params.merge_gap)
     return longer_than(found, t, params.min_motion)
 
 
-def hands_off_intervals(t: Array, hand_force: Array, hand_torque: Array,
-                        params: SegmentParams) -> list[Interval]:
+def hands_off_intervals(
+    t: Array, hand_force: Array, hand_torque: Array, params: SegmentParams
+) -> list[Interval]:
     """The intervals in which the hand wrench (N x 3 force [N], moment [N·m]) is negligible."""
     off = (np.linalg.norm(hand_force, axis=1) < params.hands_off_force) & (
-        np.linalg.norm(hand_torque, axis=1) < params.hands_off_torque)
+        np.linalg.norm(hand_torque, axis=1) < params.hands_off_torque
+    )
     return longer_than(runs_of(off), t, params.min_hands_off)
 
 
@@ -154,10 +157,15 @@ def quat_multiply(a: Array, b: Array) -> Array:
     a, b = np.broadcast_arrays(np.asarray(a, dtype=float), np.asarray(b, dtype=float))
     w1, x1, y1, z1 = np.moveaxis(a, -1, 0)
     w2, x2, y2, z2 = np.moveaxis(b, -1, 0)
-    return np.stack([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
-                     w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-                     w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2], axis=-1)
+    return np.stack(
+        [
+            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+        ],
+        axis=-1,
+    )
 
 
 def rotation_angles(q: Array) -> Array:
@@ -182,8 +190,9 @@ def quat_slerp(a: Array, b: Array, s: Array) -> Array:
     return q / np.linalg.norm(q, axis=-1, keepdims=True)
 
 
-def orientation_deviation(quat: Array, quat_ref: Array, allow_tilt: bool = False,
-                          allow_spin: bool = False) -> Array | None:
+def orientation_deviation(
+    quat: Array, quat_ref: Array, allow_tilt: bool = False, allow_spin: bool = False
+) -> Array | None:
     """Angle [rad] of the rotation from ``quat_ref`` to ``quat`` that the motion does not explain.
 
     The relative rotation q_ref^-1 ⊗ q (in the reference TCP frame) is split into a twist about
@@ -308,8 +317,9 @@ def closest_approach(p: Array, points: Array) -> tuple[Array, NDArray[np.intp]]:
 # --- motion groups ------------------------------------------------------------------------------
 
 
-def group_codes(axis: Array, rotation: Array, v: Array, w: Array,
-                params: SegmentParams) -> NDArray[np.int_]:
+def group_codes(
+    axis: Array, rotation: Array, v: Array, w: Array, params: SegmentParams
+) -> NDArray[np.int_]:
     """The motion group active at each tick, as a code for :func:`group_name`.
 
     A selected group (recording columns ``axis`` -1/0/1/2 and ``rotation`` 0/1 tilt/2 spin,
@@ -322,9 +332,14 @@ def group_codes(axis: Array, rotation: Array, v: Array, w: Array,
     trans_on = (ax >= 0) & (along > params.group_speed)
     rot_on = (rot > 0) & (np.linalg.norm(w, axis=1) > params.group_angular_speed)
     code = np.where(trans_on, ax + 1, 0) + 4 * np.where(rot_on, rot, 0)
-    unlabelled = (ax < 0) & (rot == 0) & (
-        (np.linalg.norm(v, axis=1) > params.group_speed)
-        | (np.linalg.norm(w, axis=1) > params.group_angular_speed))
+    unlabelled = (
+        (ax < 0)
+        & (rot == 0)
+        & (
+            (np.linalg.norm(v, axis=1) > params.group_speed)
+            | (np.linalg.norm(w, axis=1) > params.group_angular_speed)
+        )
+    )
     return np.where(unlabelled, FREE, code)
 
 
@@ -387,9 +402,15 @@ class DeviationStats(NamedTuple):
 def deviation_stats(offset: Array) -> DeviationStats:
     n = np.linalg.norm(offset, axis=1)
     k = int(np.argmax(n))
-    return DeviationStats(np.max(np.abs(offset), axis=0), np.sqrt(np.mean(offset**2, axis=0)),
-                          offset[-1].copy(), float(n[k]), float(np.sqrt(np.mean(n**2))),
-                          float(n[-1]), k)
+    return DeviationStats(
+        np.max(np.abs(offset), axis=0),
+        np.sqrt(np.mean(offset**2, axis=0)),
+        offset[-1].copy(),
+        float(n[k]),
+        float(np.sqrt(np.mean(n**2))),
+        float(n[-1]),
+        k,
+    )
 
 
 @dataclass(frozen=True)
@@ -427,8 +448,15 @@ class SegmentMetrics:
     projection: Projection
 
 
-def segment_metrics(t: Array, p: Array, quat: Array, codes: NDArray[np.int_], iv: Interval,
-                    params: SegmentParams, nominal: Nominal | None = None) -> SegmentMetrics:
+def segment_metrics(
+    t: Array,
+    p: Array,
+    quat: Array,
+    codes: NDArray[np.int_],
+    iv: Interval,
+    params: SegmentParams,
+    nominal: Nominal | None = None,
+) -> SegmentMetrics:
     """The metrics of one motion segment; ``nominal`` None: the auto line (:func:`auto_line`)."""
     sl = slice(iv.start, iv.stop)
     ts, ps, qs, cs = t[sl], p[sl], quat[sl], codes[sl]
@@ -445,9 +473,16 @@ def segment_metrics(t: Array, p: Array, quat: Array, codes: NDArray[np.int_], iv
     duration = float(ts[-1] - ts[0])
     names = tuple(group_name(int(c)) for c in np.unique(cs[cs != IDLE]))
     return SegmentMetrics(
-        interval=iv, t_start=float(ts[0]), t_end=float(ts[-1]), duration=duration,
-        path_length=length, displacement=disp, guided_axis=axis, groups=names,
-        switches=count_switches(cs), deviation=deviation_stats(proj.offset),
+        interval=iv,
+        t_start=float(ts[0]),
+        t_end=float(ts[-1]),
+        duration=duration,
+        path_length=length,
+        displacement=disp,
+        guided_axis=axis,
+        groups=names,
+        switches=count_switches(cs),
+        deviation=deviation_stats(proj.offset),
         orientation_max=None if ang is None else float(np.max(ang)),
         orientation_final=None if ang is None else float(ang[-1]),
         peak_speed=float(np.max(tcp_speed(ts, ps, params.smooth))),
@@ -486,6 +521,15 @@ def drift_metrics(t: Array, p: Array, quat: Array, iv: Interval) -> DriftMetrics
     n = np.linalg.norm(d, axis=1)
     rot = rotation_angles(quat_multiply(quat_conjugate(quat[iv.start]), quat[sl]))
     duration = float(t[iv.stop - 1] - t[iv.start])
-    return DriftMetrics(iv, float(t[iv.start]), float(t[iv.stop - 1]), duration,
-                        np.max(np.abs(d), axis=0), d[-1].copy(), float(np.max(n)), float(n[-1]),
-                        float(np.max(rot)), float(n[-1]) / duration if duration > 0 else 0.0)
+    return DriftMetrics(
+        iv,
+        float(t[iv.start]),
+        float(t[iv.stop - 1]),
+        duration,
+        np.max(np.abs(d), axis=0),
+        d[-1].copy(),
+        float(np.max(n)),
+        float(n[-1]),
+        float(np.max(rot)),
+        float(n[-1]) / duration if duration > 0 else 0.0,
+    )

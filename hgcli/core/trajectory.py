@@ -98,7 +98,7 @@ def plan(q_start: Array, q_end: Array, qdot_max: Array, qddot_max: Array,
     amax = np.broadcast_to(np.asarray(qddot_max, dtype=float), dq.shape)
     if np.any(vmax <= 0.0) or np.any(amax <= 0.0):
         raise ValueError("speed and acceleration limits must be > 0")
-    moving = dq > 0.0
+    moving = dq > 1e-12  # [rad]; below that a joint does not move
     if not np.any(moving):
         return JointTrajectory(q0.copy(), q1.copy(), 0.0, profile)
     # Limits on the normalized scaling s: ds/dt <= V, d2s/dt2 <= A for every joint.

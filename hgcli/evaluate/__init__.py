@@ -29,8 +29,12 @@ def recording_path(path: Path) -> Path:
     return path / "recording.csv" if path.is_dir() else path
 
 
-def evaluate_file(path: Path, nominal: NominalPath | None = None,
-                  params: SegmentParams | None = None, name: str | None = None) -> PathError:
+def evaluate_file(
+    path: Path,
+    nominal: NominalPath | None = None,
+    params: SegmentParams | None = None,
+    name: str | None = None,
+) -> PathError:
     """Read a recording (a truncated last row is dropped with a warning) and analyze it.
 
     Raises:

@@ -66,16 +66,25 @@ def run_data(rec: Recording, params: pe.SegmentParams) -> RunData:
             raise RecordingError(f"{rec.path}: column {name} is not finite at row {bad[0] + 1}")
     back = np.flatnonzero(np.diff(t) <= 0)
     if len(back):
-        raise RecordingError(f"{rec.path}: time does not increase at row {back[0] + 2} "
-                             f"(t = {t[back[0] + 1]:g} s)")
+        raise RecordingError(
+            f"{rec.path}: time does not increase at row {back[0] + 2} (t = {t[back[0] + 1]:g} s)"
+        )
     v, w = rec.block("", ["vx", "vy", "vz"]), rec.block("", ["wx", "wy", "wz"])
     axis, rotation = rec["axis"], rec["rotation"]
     return RunData(
-        t=t, p=rec.tcp_position, quat=rec.tcp_quaternion,
-        hand_base=rec.block("hand_base_", _W), hand_sensor=rec.block("hand_", _W),
-        raw_sensor=rec.block("raw_", _W), v=v, w=w, axis=axis, rotation=rotation,
+        t=t,
+        p=rec.tcp_position,
+        quat=rec.tcp_quaternion,
+        hand_base=rec.block("hand_base_", _W),
+        hand_sensor=rec.block("hand_", _W),
+        raw_sensor=rec.block("raw_", _W),
+        v=v,
+        w=w,
+        axis=axis,
+        rotation=rotation,
         codes=pe.group_codes(axis, rotation, np.nan_to_num(v), np.nan_to_num(w), params),
-        tick_period=rec["tick_period"], tick_compute=rec["tick_compute"],
+        tick_period=rec["tick_period"],
+        tick_compute=rec["tick_compute"],
     )
 
 
@@ -101,9 +110,16 @@ def loop_timing(period: Array, compute: Array, rate_hz: float | None) -> LoopTim
     per = period[1:] if len(period) > 1 else period
     nominal = 1.0 / rate_hz if rate_hz else None
     over = int(np.count_nonzero(per > 1.5 * nominal)) if nominal else 0
-    return LoopTiming(nominal, float(np.median(per)), float(np.percentile(per, 99)),
-                      float(np.max(per)), float(np.median(compute)),
-                      float(np.percentile(compute, 99)), float(np.max(compute)), over)
+    return LoopTiming(
+        nominal,
+        float(np.median(per)),
+        float(np.percentile(per, 99)),
+        float(np.max(per)),
+        float(np.median(compute)),
+        float(np.percentile(compute, 99)),
+        float(np.max(compute)),
+        over,
+    )
 
 
 @dataclass(frozen=True)
@@ -178,8 +194,12 @@ def run_name(path: Path) -> str:
     return path.parent.name if path.name == "recording.csv" and path.parent.name else path.stem
 
 
-def analyze(rec: Recording, nominal: NominalPath | None = None,
-            params: pe.SegmentParams | None = None, name: str | None = None) -> PathError:
+def analyze(
+    rec: Recording,
+    nominal: NominalPath | None = None,
+    params: pe.SegmentParams | None = None,
+    name: str | None = None,
+) -> PathError:
     """Segment a recording and measure each segment against the nominal path (None: auto).
 
     Raises:
@@ -193,24 +213,38 @@ def analyze(rec: Recording, nominal: NominalPath | None = None,
         peak = float(np.max(pe.tcp_speed(d.t, d.p, params.smooth))) if len(d.t) > 1 else 0.0
         raise NoMotionError(
             f"{rec.path}: no motion to evaluate (peak TCP speed {peak * 1e3:.3g} mm/s, a segment "
-            f"needs {params.speed_on * 1e3:g} mm/s for {params.min_motion:g} s)")
+            f"needs {params.speed_on * 1e3:g} mm/s for {params.min_motion:g} s)"
+        )
     geometry = nominal.geometry if nominal is not None else None
-    segments = tuple(pe.segment_metrics(d.t, d.p, d.quat, d.codes, iv, params, geometry)
-                     for iv in intervals)
-    hands_off = tuple(pe.drift_metrics(d.t, d.p, d.quat, iv) for iv in pe.hands_off_intervals(
-        d.t, d.hand_base[:, :3], d.hand_base[:, 3:], params))
+    segments = tuple(
+        pe.segment_metrics(d.t, d.p, d.quat, d.codes, iv, params, geometry) for iv in intervals
+    )
+    hands_off = tuple(
+        pe.drift_metrics(d.t, d.p, d.quat, iv)
+        for iv in pe.hands_off_intervals(d.t, d.hand_base[:, :3], d.hand_base[:, 3:], params)
+    )
     reach: tuple[WaypointReach, ...] = ()
     if nominal is not None and nominal.waypoint_positions is not None:
         dist, where = pe.closest_approach(d.p, nominal.waypoint_positions)
-        reach = tuple(WaypointReach(n, float(r), float(d.t[k]))
-                      for n, r, k in zip(nominal.waypoint_names, dist, where, strict=True))
+        reach = tuple(
+            WaypointReach(n, float(r), float(d.t[k]))
+            for n, r, k in zip(nominal.waypoint_names, dist, where, strict=True)
+        )
     rate = _get(rec.meta, "rate_hz")
     rate = float(rate) if isinstance(rate, (int, float)) and rate > 0 else None
     thr = _get(rec.meta, "guide", "translation", "threshold")
     return PathError(
-        name=name or run_name(rec.path), path=rec.path, meta=rec.meta,
-        mode=str(_get(rec.meta, "guide", "mode") or "unknown"), rate_hz=rate,
+        name=name or run_name(rec.path),
+        path=rec.path,
+        meta=rec.meta,
+        mode=str(_get(rec.meta, "guide", "mode") or "unknown"),
+        rate_hz=rate,
         translation_threshold=float(thr) if isinstance(thr, (int, float)) else None,
-        nominal=nominal, segments=segments, hands_off=hands_off, waypoints=reach,
-        timing=loop_timing(d.tick_period, d.tick_compute, rate), data=d, params=params,
+        nominal=nominal,
+        segments=segments,
+        hands_off=hands_off,
+        waypoints=reach,
+        timing=loop_timing(d.tick_period, d.tick_compute, rate),
+        data=d,
+        params=params,
     )

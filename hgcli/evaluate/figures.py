@@ -45,11 +45,23 @@ def nice_floor(x: float) -> float:
 
 def _shade(ax: Axes, res: PathError, legend: bool = False) -> None:
     for k, s in enumerate(res.segments):
-        ax.axvspan(s.t_start, s.t_end, color="tab:green", alpha=0.08, lw=0,
-                   label="motion segment" if legend and k == 0 else None)
+        ax.axvspan(
+            s.t_start,
+            s.t_end,
+            color="tab:green",
+            alpha=0.08,
+            lw=0,
+            label="motion segment" if legend and k == 0 else None,
+        )
     for k, h in enumerate(res.hands_off):
-        ax.axvspan(h.t_start, h.t_end, color="0.5", alpha=0.10, lw=0,
-                   label="hands off" if legend and k == 0 else None)
+        ax.axvspan(
+            h.t_start,
+            h.t_end,
+            color="0.5",
+            alpha=0.10,
+            lw=0,
+            label="hands off" if legend and k == 0 else None,
+        )
 
 
 def _main_axis(res: PathError) -> int:
@@ -68,8 +80,13 @@ def position_force(res: PathError) -> Figure:
     bottom.plot(d.t, d.hand_base[:, a], color="k", lw=0.8, label=f"hand force f{AXES[a]}")
     if res.translation_threshold:
         for sign in (1, -1):
-            bottom.axhline(sign * res.translation_threshold, color="tab:orange", ls="--", lw=1,
-                           label="dead-band f_r" if sign > 0 else None)
+            bottom.axhline(
+                sign * res.translation_threshold,
+                color="tab:orange",
+                ls="--",
+                lw=1,
+                label="dead-band f_r" if sign > 0 else None,
+            )
     bottom.set_ylabel(f"hand force {AXES[a]} (base) [N]")
     bottom.set_xlabel("time [s]")
     for ax in (top, bottom):
@@ -81,17 +98,23 @@ def position_force(res: PathError) -> Figure:
 
 def _cross_axis(res: PathError, a: int) -> int:
     def score(i: int) -> float:
-        return max(float(np.ptp(s.projection.closest[:, i]) + np.max(np.abs(s.projection.offset[:, i])))
-                   for s in res.segments)
+        return max(
+            float(np.ptp(s.projection.closest[:, i]))
+            + float(np.max(np.abs(s.projection.offset[:, i])))
+            for s in res.segments
+        )
+
     return max((i for i in range(3) if i != a), key=score)
 
 
 def nominal_vs_real(res: PathError) -> Figure:
     """Nominal and real path in a plane, the deviation magnified and labelled (Fig. 7)."""
     a = _main_axis(res)
+    extent = max(float(np.ptp(s.projection.closest[:, a])) for s in res.segments) * 1e3
+    if extent < 1.0:  # [mm]: rotations only, or a single taught point
+        return _around_point(res)
     b = _cross_axis(res, a)
     origin = res.main.projection.closest[0]
-    extent = max(float(np.ptp(s.projection.closest[:, a])) for s in res.segments) * 1e3
     dev_b = max(float(np.max(np.abs(s.projection.offset[:, b]))) for s in res.segments) * 1e3
     k = nice_floor(0.08 * extent / dev_b) if dev_b > 0 else 1.0
     micro = res.max_deviation < 1e-3
@@ -103,13 +126,23 @@ def nominal_vs_real(res: PathError) -> Figure:
         c = (s.projection.closest - origin) * 1e3
         real = c + k * s.projection.offset * 1e3
         top.plot(c[:, a], c[:, b], color="k", ls="--", lw=1.2, label="nominal" if n == 0 else None)
-        top.plot(real[:, a], real[:, b], color="tab:red", lw=1.2,
-                 label=("real" if k == 1 else f"real, deviation × {k:g}") if n == 0 else None)
+        top.plot(
+            real[:, a],
+            real[:, b],
+            color="tab:red",
+            lw=1.2,
+            label=("real" if k == 1 else f"real, deviation × {k:g}") if n == 0 else None,
+        )
         along = s.projection.closest[:, a] - origin[a]
         for i in range(3):
             if i != a:
-                bottom.plot(along * 1e3, s.projection.offset[:, i] * scale, color=AXIS_COLORS[i],
-                            lw=1, label=f"deviation {AXES[i]}" if n == 0 else None)
+                bottom.plot(
+                    along * 1e3,
+                    s.projection.offset[:, i] * scale,
+                    color=AXIS_COLORS[i],
+                    lw=1,
+                    label=f"deviation {AXES[i]}" if n == 0 else None,
+                )
     if res.nominal is not None and res.nominal.waypoint_positions is not None:
         w = (res.nominal.waypoint_positions - origin) * 1e3
         top.plot(w[:, a], w[:, b], "ko", ms=4, label="waypoints")
@@ -117,22 +150,70 @@ def nominal_vs_real(res: PathError) -> Figure:
     j = int(np.argmax(np.abs(m.projection.offset[:, b])))
     pa = (m.projection.closest[j, a] - origin[a]) * 1e3
     pb = (m.projection.closest[j, b] - origin[b]) * 1e3 + k * m.projection.offset[j, b] * 1e3
-    top.annotate(f"max |Δ{AXES[b]}| = {abs(m.projection.offset[j, b]) * 1e3:.4f} mm\n"
-                 f"at {AXES[a]} = {pa:.1f} mm", xy=(pa, pb), xytext=(0.03, 0.08),
-                 textcoords="axes fraction", fontsize="small",
-                 arrowprops={"arrowstyle": "->", "color": "0.3"})
+    lo, hi = top.get_ylim()
+    span = hi - lo
+    top.set_ylim(lo, hi + 0.45 * span)  # room for the label and the legend above the path
+    top.plot([pa], [pb], "o", mfc="none", mec="k", ms=9)
+    top.annotate(
+        f"max |Δ{AXES[b]}| = {abs(m.projection.offset[j, b]) * 1e3:.4f} mm "
+        f"at {AXES[a]} = {pa:.1f} mm",
+        xy=(pa, pb),
+        xytext=(0.02, 0.95),
+        textcoords="axes fraction",
+        va="top",
+        fontsize="small",
+        bbox={"boxstyle": "round", "fc": "white", "ec": "0.7", "alpha": 0.9},
+        arrowprops={"arrowstyle": "->", "color": "0.3"},
+    )
     top.set_xlabel(f"{AXES[a]} - start [mm]")
     top.set_ylabel(f"{AXES[b]} - start [mm]" + ("" if k == 1 else f"\n(deviation × {k:g})"))
     scale_note = "true scale" if k == 1 else f"deviation magnified × {k:g}"
-    top.set_title(f"{res.name}: nominal and real TCP path in the {AXES[a]}{AXES[b]} plane "
-                  f"({scale_note})")
+    plane = "".join(AXES[i] for i in sorted((a, b)))
+    top.set_title(f"{res.name}: nominal and real TCP path in the {plane} plane ({scale_note})")
     top.legend(loc="upper right", fontsize="small")
     bottom.axhline(0.0, color="k", lw=0.8, ls="--")
     bottom.set_xlabel(f"{AXES[a]} along the nominal [mm]")
     bottom.set_ylabel(f"deviation [{unit}] (true scale)")
-    bottom.set_title(f"max |deviation| {res.max_deviation * 1e3:.4f} mm, RMS "
-                     f"{res.rms_deviation * 1e3:.4f} mm over {m.path_length * 1e3:.1f} mm",
-                     fontsize="medium")
+    bottom.set_title(
+        f"max |deviation| {res.max_deviation * 1e3:.4f} mm, RMS "
+        f"{res.rms_deviation * 1e3:.4f} mm over {m.path_length * 1e3:.1f} mm",
+        fontsize="medium",
+    )
+    bottom.legend(loc="upper right", fontsize="small")
+    for ax in (top, bottom):
+        ax.grid(alpha=0.3)
+    return fig
+
+
+def _around_point(res: PathError) -> Figure:
+    """The TCP around a nominal point (a segment without translation), in true scale."""
+    m = res.main
+    off = m.projection.offset
+    i, j = sorted(np.argsort(np.max(np.abs(off), axis=0))[-2:])
+    micro = res.max_deviation < 1e-3
+    unit, scale = ("µm", 1e6) if micro else ("mm", 1e3)
+    fig = new_figure(8.0, 5.5)
+    top, bottom = fig.subplots(2, 1, height_ratios=[1.2, 1.0])
+    top.plot(off[:, i] * scale, off[:, j] * scale, color="tab:red", lw=1, label="real")
+    top.plot([0.0], [0.0], "k+", ms=14, mew=2, label="nominal point")
+    top.set_aspect("equal", adjustable="datalim")
+    top.set_xlabel(f"{AXES[i]} - nominal [{unit}]")
+    top.set_ylabel(f"{AXES[j]} - nominal [{unit}]")
+    top.set_title(
+        f"{res.name}: TCP around its nominal point ({', '.join(m.groups) or 'no'} "
+        "motion, true scale)"
+    )
+    top.legend(loc="upper right", fontsize="small")
+    t = res.data.t[m.interval.start : m.interval.stop]
+    for k in range(3):
+        bottom.plot(t, off[:, k] * scale, color=AXIS_COLORS[k], lw=1, label=f"deviation {AXES[k]}")
+    bottom.axhline(0.0, color="k", lw=0.8, ls="--")
+    bottom.set_xlabel("time [s]")
+    bottom.set_ylabel(f"deviation [{unit}]")
+    bottom.set_title(
+        f"max |deviation| {res.max_deviation * 1e3:.4f} mm, RMS {res.rms_deviation * 1e3:.4f} mm",
+        fontsize="medium",
+    )
     bottom.legend(loc="upper right", fontsize="small")
     for ax in (top, bottom):
         ax.grid(alpha=0.3)
@@ -148,11 +229,13 @@ def wrench(res: PathError) -> Figure:
         c = AXIS_COLORS[i]
         top.plot(d.t, d.raw_sensor[:, i], color=c, lw=0.8, ls="--", alpha=0.7, label=f"raw f{name}")
         top.plot(d.t, d.hand_sensor[:, i], color=c, lw=1.0, label=f"hand f{name}")
-        bottom.plot(d.t, d.raw_sensor[:, 3 + i], color=c, lw=0.8, ls="--", alpha=0.7,
-                    label=f"raw τ{name}")
+        bottom.plot(
+            d.t, d.raw_sensor[:, 3 + i], color=c, lw=0.8, ls="--", alpha=0.7, label=f"raw τ{name}"
+        )
         bottom.plot(d.t, d.hand_sensor[:, 3 + i], color=c, lw=1.0, label=f"hand τ{name}")
-    top.set_title(f"{res.name}: raw sensor wrench (dashed) and compensated hand wrench "
-                  "(solid), sensor frame")
+    top.set_title(
+        f"{res.name}: raw sensor wrench (dashed) and compensated hand wrench (solid), sensor frame"
+    )
     top.set_ylabel("force [N]")
     bottom.set_ylabel("moment [N·m]")
     bottom.set_xlabel("time [s]")
@@ -179,15 +262,23 @@ def group_timeline(res: PathError) -> Figure:
     fig = new_figure(8.0, 4.5)
     top, bottom = fig.subplots(2, 1, sharex=True, height_ratios=[1.0, 1.0])
     rows = _rows(d.codes)
-    for y, (label, mask) in enumerate(rows):
-        spans = [(d.t[iv.start], d.t[iv.stop - 1] - d.t[iv.start] + (d.t[1] - d.t[0]))
-                 for iv in pe.runs_of(mask)] if len(d.t) > 1 else []
+    for y, (_, mask) in enumerate(rows):
+        spans = (
+            [
+                (d.t[iv.start], d.t[iv.stop - 1] - d.t[iv.start] + (d.t[1] - d.t[0]))
+                for iv in pe.runs_of(mask)
+            ]
+            if len(d.t) > 1
+            else []
+        )
         top.broken_barh(spans, (y - 0.35, 0.7), color=f"C{y}")
     top.set_yticks(range(len(rows)), [r[0] for r in rows])
     top.set_ylim(-0.6, len(rows) - 0.4)
     switches = sum(s.switches for s in res.segments)
-    top.set_title(f"{res.name}: active motion group ({switches} switches in the motion "
-                  f"segments, {res.mode} mode)")
+    top.set_title(
+        f"{res.name}: active motion group ({switches} switches in the motion "
+        f"segments, {res.mode} mode)"
+    )
     bottom.plot(d.t, np.linalg.norm(d.v, axis=1) * 1e3, color="k", lw=1, label="|v| [mm/s]")
     bottom.set_ylabel("|v| commanded [mm/s]")
     right = bottom.twinx()
@@ -205,22 +296,36 @@ def loop_period(res: PathError) -> Figure:
     d, tm = res.data, res.timing
     period = (d.tick_period[1:] if len(d.tick_period) > 1 else d.tick_period) * 1e3
     compute = d.tick_compute * 1e3
-    top = max(float(np.percentile(period, 99.9)), float(np.percentile(compute, 99.9)),
-              (tm.nominal_period or 0.0) * 1e3) * 1.3
+    top = (
+        max(
+            float(np.percentile(period, 99.9)),
+            float(np.percentile(compute, 99.9)),
+            (tm.nominal_period or 0.0) * 1e3,
+        )
+        * 1.3
+    )
     bins = np.linspace(0.0, top, 80)
     fig = new_figure(8.0, 4.0)
     ax = fig.subplots()
     ax.hist(np.clip(period, 0, top), bins=bins, alpha=0.6, label="period between ticks")
     ax.hist(np.clip(compute, 0, top), bins=bins, alpha=0.6, label="compute time of a tick")
     if tm.nominal_period:
-        ax.axvline(tm.nominal_period * 1e3, color="k", ls="--", lw=1,
-                   label=f"nominal {tm.nominal_period * 1e3:g} ms")
+        ax.axvline(
+            tm.nominal_period * 1e3,
+            color="k",
+            ls="--",
+            lw=1,
+            label=f"nominal {tm.nominal_period * 1e3:g} ms",
+        )
     ax.set_yscale("log")
     ax.set_xlabel("time [ms] (values beyond the axis in the last bin)")
     ax.set_ylabel("ticks")
-    ax.set_title(f"{res.name}: control loop, period median {tm.period_median * 1e3:.3f} ms, "
-                 f"p99 {tm.period_p99 * 1e3:.3f} ms, max {tm.period_max * 1e3:.2f} ms; "
-                 f"compute p99 {tm.compute_p99 * 1e3:.3f} ms", fontsize="medium")
+    ax.set_title(
+        f"{res.name}: control loop, period median {tm.period_median * 1e3:.3f} ms, "
+        f"p99 {tm.period_p99 * 1e3:.3f} ms, max {tm.period_max * 1e3:.2f} ms; "
+        f"compute p99 {tm.compute_p99 * 1e3:.3f} ms",
+        fontsize="medium",
+    )
     ax.legend(fontsize="small")
     ax.grid(alpha=0.3)
     return fig
@@ -234,8 +339,13 @@ def comparison(results: Sequence[PathError]) -> Figure:
         s = r.main
         along = (s.projection.along - s.projection.along[0]) * 1e3
         dev = np.linalg.norm(s.projection.offset, axis=1) * 1e3
-        ax.plot(along, np.maximum(dev, 1e-6), color=f"C{n}", lw=1,
-                label=f"{r.name} ({r.mode}): max {r.max_deviation * 1e3:.4f} mm")
+        ax.plot(
+            along,
+            np.maximum(dev, 1e-6),
+            color=f"C{n}",
+            lw=1,
+            label=f"{r.name} ({r.mode}): max {r.max_deviation * 1e3:.4f} mm",
+        )
     ax.set_yscale("log")
     ax.set_xlabel("distance along the nominal [mm]")
     ax.set_ylabel("|deviation| [mm]")
@@ -246,10 +356,14 @@ def comparison(results: Sequence[PathError]) -> Figure:
 
 
 FIGURES = {
-    "position-force": ("Position along the guided axis and hand force (cf. the paper's Fig. 6)",
-                       position_force),
-    "path-plane": ("Nominal against real path in the plane (cf. the paper's Fig. 7)",
-                   nominal_vs_real),
+    "position-force": (
+        "Position along the guided axis and hand force (cf. the paper's Fig. 6)",
+        position_force,
+    ),
+    "path-plane": (
+        "Nominal against real path in the plane (cf. the paper's Fig. 7)",
+        nominal_vs_real,
+    ),
     "wrench": ("Raw against compensated wrench", wrench),
     "groups": ("Motion-group timeline", group_timeline),
     "loop-period": ("Control-loop period", loop_period),

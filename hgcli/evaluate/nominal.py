@@ -17,11 +17,13 @@ from __future__ import annotations
 import json
 import math
 import tomllib
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
+import tomli_w
 from pydantic import Field, ValidationError, field_validator
 
 from hgcli.config import Strict, format_validation_error
@@ -118,7 +120,10 @@ class WaypointsFile(_Header):
 
 
 _MODELS: dict[str, type[_Header]] = {
-    "line": LineFile, "polyline": PolylineFile, "plane": PlaneFile, "waypoints": WaypointsFile,
+    "line": LineFile,
+    "polyline": PolylineFile,
+    "plane": PlaneFile,
+    "waypoints": WaypointsFile,
 }
 
 
@@ -140,14 +145,50 @@ class NominalPath:
     waypoint_positions: np.ndarray | None = None
 
     def describe(self) -> str:
-        what = {"line": "line between two points", "polyline": "polyline",
-                "plane": "plane", "waypoints": "waypoint path"}[self.kind]
+        what = {
+            "line": "line between two points",
+            "polyline": "polyline",
+            "plane": "plane",
+            "waypoints": "waypoint path",
+        }[self.kind]
         label = f" {self.name!r}" if self.name else ""
         return f"{what}{label} from {self.source}"
 
 
+def waypoints_header(name: str = "", meta: dict[str, Any] | None = None) -> str:
+    """The TOML text that starts a waypoints file; :func:`waypoint_block` texts follow it.
+
+    Appending one block per taught pose keeps the file valid TOML after every write.
+    """
+    head: dict[str, Any] = {"format_version": FORMAT_VERSION, "kind": "waypoints", "name": name}
+    if meta:
+        head["meta"] = meta
+    return tomli_w.dumps(head)
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, str):  # a JSON string is a TOML basic string, but for DEL
+        return json.dumps(value, ensure_ascii=False).replace("\x7f", "\\u007f")
+    if isinstance(value, float):
+        return repr(value)  # the shortest text that reads back to the same float
+    if isinstance(value, list):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    return str(value)
+
+
+def waypoint_block(waypoint: Waypoint) -> str:
+    """One ``[[waypoints]]`` table (TOML text, floats exact) to append to a waypoints file."""
+    lines = ["", "[[waypoints]]"]
+    for key, value in waypoint.model_dump(exclude_none=True).items():
+        lines.append(f"{key} = {_toml_value(value)}")
+    return "\n".join(lines) + "\n"
+
+
 def parse_nominal(text: str, source: str, fmt: Literal["toml", "json"]) -> NominalPath:
     """Parse and validate the text of a nominal file.
+
+    A TOML waypoints file cut inside its last ``[[waypoints]]`` block (it does not end with a
+    newline: a write that a crash tore) is read without that block, with a warning.
 
     Raises:
         NominalFileError: the text does not parse, or a field is missing or invalid.
@@ -158,28 +199,50 @@ def parse_nominal(text: str, source: str, fmt: Literal["toml", "json"]) -> Nomin
     except json.JSONDecodeError as err:
         raise NominalFileError(source, [f"not valid JSON: {err}"]) from err
     except tomllib.TOMLDecodeError as err:
-        raise NominalFileError(source, [f"not valid TOML: {err}"]) from err
+        data = _without_torn_block(text, source)
+        if data is None:
+            raise NominalFileError(source, [f"not valid TOML: {err}"]) from err
     if not isinstance(data, dict):
         raise NominalFileError(source, ["(root): expected a table/object"])
     version = data.get("format_version")
     if version is None:
-        raise NominalFileError(source, ["format_version: missing (this hg writes "
-                                        f"{FORMAT_VERSION})"])
+        raise NominalFileError(
+            source, [f"format_version: missing (this hg reads {FORMAT_VERSION})"]
+        )
     if not isinstance(version, int) or isinstance(version, bool) or version < 1:
-        raise NominalFileError(source, [f"format_version: expected a positive integer, got "
-                                        f"{version!r}"])
+        raise NominalFileError(
+            source, [f"format_version: expected a positive integer, got {version!r}"]
+        )
     if version > FORMAT_VERSION:
-        raise NominalFileError(source, [f"format_version {version} is newer than this hg "
-                                        f"reads ({FORMAT_VERSION}); update hgcli"])
+        raise NominalFileError(
+            source,
+            [
+                f"format_version {version} is newer than this hg "
+                f"reads ({FORMAT_VERSION}); update hgcli"
+            ],
+        )
     kind = data.get("kind")
     if kind not in _MODELS:
-        raise NominalFileError(source, [f"kind: expected one of {', '.join(KINDS)}, got "
-                                        f"{kind!r}"])
+        raise NominalFileError(source, [f"kind: expected one of {', '.join(KINDS)}, got {kind!r}"])
     try:
         model = _MODELS[kind].model_validate(data)
     except ValidationError as err:
         raise NominalFileError(source, format_validation_error(err)) from err
     return _to_path(model, Path(source))
+
+
+def _without_torn_block(text: str, source: str) -> dict[str, Any] | None:
+    cut = text.rfind("\n[[waypoints]]")
+    if text.endswith("\n") or cut < 0:
+        return None
+    try:
+        data = tomllib.loads(text[: cut + 1])
+    except tomllib.TOMLDecodeError:
+        return None
+    if data.get("kind") != "waypoints" or not data.get("waypoints"):
+        return None
+    warnings.warn(f"{source}: truncated waypoint file, last waypoint dropped", stacklevel=3)
+    return data
 
 
 def load_nominal(path: Path) -> NominalPath:
@@ -200,7 +263,8 @@ def load_nominal(path: Path) -> NominalPath:
     except OSError as err:
         raise NominalFileError(str(path), [f"cannot read: {err.strerror}"]) from err
     is_json = path.suffix.lower() == ".json" or (
-        path.suffix.lower() != ".toml" and text.lstrip().startswith("{"))
+        path.suffix.lower() != ".toml" and text.lstrip().startswith("{")
+    )
     return parse_nominal(text, str(path), "json" if is_json else "toml")
 
 
@@ -209,14 +273,23 @@ def _to_path(model: _Header, source: Path) -> NominalPath:
         return NominalPath(source, model.kind, model.name, Polyline(np.asarray(model.points)))
     if isinstance(model, PlaneFile):
         n = np.asarray(model.normal, dtype=float)
-        return NominalPath(source, model.kind, model.name,
-                           Plane(np.asarray(model.point, dtype=float), n / np.linalg.norm(n)))
+        return NominalPath(
+            source,
+            model.kind,
+            model.name,
+            Plane(np.asarray(model.point, dtype=float), n / np.linalg.norm(n)),
+        )
     assert isinstance(model, WaypointsFile)
     pos = np.array([w.position for w in model.waypoints], dtype=float)
     quat = np.array([w.quaternion for w in model.waypoints], dtype=float)
     quat /= np.linalg.norm(quat, axis=1, keepdims=True)
     if len(pos) == 1:  # one taught point: the path should stay at it
         pos, quat = np.vstack([pos, pos]), np.vstack([quat, quat])
-    return NominalPath(source, model.kind, model.name, Polyline(pos, quat),
-                       tuple(w.name for w in model.waypoints),
-                       np.array([w.position for w in model.waypoints], dtype=float))
+    return NominalPath(
+        source,
+        model.kind,
+        model.name,
+        Polyline(pos, quat),
+        tuple(w.name for w in model.waypoints),
+        np.array([w.position for w in model.waypoints], dtype=float),
+    )

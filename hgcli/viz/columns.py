@@ -17,7 +17,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hgcli.config import ToolConfig
-from hgcli.core.groups import NO_AXIS
 from hgcli.kinematics import Kinematics
 from hgcli.recording import COLUMNS
 from hgcli.robot_model import JointLimits, read_limits
@@ -97,6 +96,10 @@ class RowLogger:
             scene.JOINTS_RANGE: tuple(f"A{j} [%]" for j in _J),
             scene.JOINTS_POSITION: tuple(f"A{j} [deg]" for j in _J),
         }
+        groups = scene.all_groups()
+        self.rec.log(scene.GROUP, rr.StateConfiguration(
+            values=[scene.group_name(a, r) for a, r in groups],
+            colors=[scene.group_color(a, r) for a, r in groups]), static=True)
         for path, names in series.items():
             self.rec.log(path, rr.SeriesLines(names=list(names),
                                               colors=[colors[i % len(colors)]
@@ -210,13 +213,12 @@ class RowLogger:
         idx = np.flatnonzero(change)
         if not len(idx):
             return
-        texts = [scene.group_name(int(axis[i]), int(rotation[i])) for i in idx]
-        levels = ["INFO" if axis[i] != NO_AXIS or rotation[i] else "DEBUG" for i in idx]
+        names = [scene.group_name(int(axis[i]), int(rotation[i])) for i in idx]
         self.rec.send_columns(
             scene.GROUP,
             indexes=[rr.TimeColumn(scene.TIME, duration=t[idx]),
                      rr.TimeColumn(scene.TICK, sequence=ticks[idx])],
-            columns=rr.TextLog.columns(text=texts, level=levels))
+            columns=rr.StateChange.columns(state=names))
 
     def _log_nominal(self, t_last: float, tick_last: int, p_last: Array) -> None:
         """The nominal path: a straight line from the start along the axis moved most."""

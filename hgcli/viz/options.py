@@ -94,7 +94,7 @@ class RerunOptions:
             mode = RerunMode(str(getattr(mode, "value", mode)).lower())
         except ValueError:
             names = ", ".join(m.value for m in RerunMode)
-            raise ConfigError(f"--rerun: {mode!r} is not one of {names}") from None
+            raise ConfigError("--rerun", [f"{mode!r} is not one of {names}"]) from None
         if url is not None:
             parse_url(url)
             if mode is RerunMode.AUTO:
@@ -135,21 +135,24 @@ def parse_url(text: str) -> Endpoint:
     """
     raw = text.strip()
     if not raw:
-        raise ConfigError("--rerun-url: empty address")
+        raise _bad_url("empty address")
     parts = urlsplit(raw if "://" in raw else f"rerun+http://{raw}")
     if parts.scheme not in _SCHEMES:
-        raise ConfigError(f"--rerun-url: scheme {parts.scheme!r} in {text!r}; expected one of "
-                          f"{', '.join(s + '://' for s in _SCHEMES)}")
+        expected = ", ".join(s + "://" for s in _SCHEMES)
+        raise _bad_url(f"scheme {parts.scheme!r} in {text!r}; expected one of {expected}")
     try:
         port = parts.port
     except ValueError:
-        raise ConfigError(f"--rerun-url: bad port in {text!r}") from None
+        raise _bad_url(f"bad port in {text!r}") from None
     host = parts.hostname
     if not host:
-        raise ConfigError(f"--rerun-url: no host in {text!r}")
+        raise _bad_url(f"no host in {text!r}")
     if parts.path not in ("", "/", "/proxy"):
-        raise ConfigError(f"--rerun-url: path {parts.path!r} in {text!r}; a viewer listens on "
-                          "/proxy")
+        raise _bad_url(f"path {parts.path!r} in {text!r}; a viewer listens on /proxy")
     port = DEFAULT_PORT if port is None else port
     netloc = f"[{host}]" if ":" in host else host
     return Endpoint(f"{parts.scheme}://{netloc}:{port}/proxy", host, port)
+
+
+def _bad_url(problem: str) -> ConfigError:
+    return ConfigError("--rerun-url", [problem])

@@ -30,7 +30,7 @@ CALIBRATION_POSES = "world/calibration/poses"  # TCP of every calibration pose (
 # Plots.
 WRENCH_MEASURED = "wrench/measured"  # fx fy fz [N], tx ty tz [N·m], sensor frame
 WRENCH_HAND = "wrench/hand"  # the same after gravity and bias compensation
-GROUP = "control/group"  # text log: the active motion group, on every change
+GROUP = "control/group"  # state timeline: the active motion group, on every change
 SELECTION = "control/selection"  # axis (-1 none, 0 x, 1 y, 2 z) and rotation (0, 1 tilt, 2 spin)
 TWIST = "control/twist"  # vx vy vz [mm/s], wx wy wz [deg/s], base frame
 JOINTS_RANGE = "joints/range"  # position as % of the half range: ±100 % is the limit
@@ -77,10 +77,19 @@ def group_name(axis: int, rotation: int) -> str:
 
 
 def group_color(axis: int, rotation: int) -> RGB:
-    """The colour of a motion group: the translation axis's, else the rotation's, else grey."""
+    """The colour of a motion group: the translation axis's, the rotation's, their mean when
+    both act, grey on hold."""
+    if axis != NO_AXIS and rotation in ROTATION_COLORS:
+        a, r = AXIS_COLORS[axis], ROTATION_COLORS[rotation]
+        return (a[0] + r[0]) // 2, (a[1] + r[1]) // 2, (a[2] + r[2]) // 2
     if axis != NO_AXIS:
         return AXIS_COLORS[axis]
     return ROTATION_COLORS.get(rotation, HOLD_COLOR)
+
+
+def all_groups() -> list[tuple[int, int]]:
+    """Every (axis, rotation) pair the controller can select."""
+    return [(a, int(r)) for r in Rotation for a in (NO_AXIS, 0, 1, 2)]
 
 
 def body_path(body: str) -> str:

@@ -34,23 +34,22 @@ class VizError(HgError):
 
 
 @dataclass
-class VizStream:
-    """An open rerun stream and where it goes.
+class StreamPlan:
+    """Where a stream goes, decided before it is opened (viewer started, address probed).
+
+    Picklable, so a logging process can open the stream itself.
 
     Attributes:
-        rec: the explicit ``rerun.RecordingStream``.
         mode: the mode in effect (``auto`` resolved, ``save`` after a fallback).
         viewer_url: the viewer streamed to, or None.
         file: the ``.rrd`` written, or None.
         warnings: what went differently from the options (one line each).
     """
 
-    rec: rr.RecordingStream
     mode: RerunMode
     viewer_url: str | None = None
     file: Path | None = None
     warnings: list[str] = field(default_factory=list)
-    closed: bool = False
 
     def describe(self) -> str:
         """Where the stream went, for a command's summary."""
@@ -63,9 +62,41 @@ class VizStream:
 
     def summary(self) -> dict[str, Any]:
         """The ``rerun`` entry of a command's summary.json."""
-        return {"mode": self.mode.value, "viewer": self.viewer_url,
+        return {"to": self.describe(), "mode": self.mode.value, "viewer": self.viewer_url,
                 "file": None if self.file is None else str(self.file),
                 "warnings": list(self.warnings)}
+
+
+@dataclass
+class VizStream:
+    """An open rerun stream and its plan.
+
+    Attributes:
+        rec: the explicit ``rerun.RecordingStream``.
+        plan: where it goes.
+    """
+
+    rec: rr.RecordingStream
+    plan: StreamPlan
+    closed: bool = False
+
+    @property
+    def warnings(self) -> list[str]:
+        return self.plan.warnings
+
+    @property
+    def file(self) -> Path | None:
+        return self.plan.file
+
+    @property
+    def viewer_url(self) -> str | None:
+        return self.plan.viewer_url
+
+    def describe(self) -> str:
+        return self.plan.describe()
+
+    def summary(self) -> dict[str, Any]:
+        return self.plan.summary()
 
     def close(self) -> None:
         """Flush everything and close the sinks (the file gets its footer). Idempotent."""
@@ -97,6 +128,61 @@ def _viewer_executable() -> str | None:
     return shutil.which("rerun")
 
 
+def plan_stream(options: RerunOptions, run_dir: Path | None) -> StreamPlan | None:
+    """Decide where the stream goes; None when the options say ``off``.
+
+    Starts the viewer for ``spawn`` and probes the viewer's address; a viewer that cannot be
+    started or reached becomes a warning and the ``.rrd`` file. Creates the file's folder.
+
+    Raises:
+        VizError: the ``.rrd`` file cannot be created.
+    """
+    if not options.enabled:
+        return None
+    plan = StreamPlan(mode=options.resolved_mode())
+    if plan.mode in (RerunMode.SPAWN, RerunMode.CONNECT):
+        endpoint = _viewer(options, plan)
+        if endpoint is not None:
+            plan.viewer_url = endpoint.url
+    if plan.viewer_url is None or options.file is not None:
+        if plan.viewer_url is None:
+            plan.mode = RerunMode.SAVE
+        path = options.file_path(run_dir)
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.touch()
+        except OSError as err:
+            raise VizError(f"--rerun-file: cannot write {path}: {err.strerror or err}") from err
+        plan.file = path
+    return plan
+
+
+def open_plan(plan: StreamPlan, recording_name: str | None = None, blueprint: Any = None,
+              application_id: str = APPLICATION_ID) -> VizStream:
+    """Open an explicit ``RecordingStream`` to the plan's viewer and/or file.
+
+    Args:
+        plan: from :func:`plan_stream`.
+        recording_name: shown in the viewer's recording list.
+        blueprint: an ``rerun.blueprint.Blueprint`` to send as the default layout.
+        application_id: the rerun application id; runs of one id share a viewer layout.
+    """
+    import rerun as rr
+
+    rec = rr.RecordingStream(application_id, recording_id=uuid.uuid4())
+    sinks: list[Any] = []
+    if plan.viewer_url:
+        sinks.append(rr.GrpcSink(plan.viewer_url))
+    if plan.file:
+        sinks.append(rr.FileSink(plan.file))
+    rec.set_sinks(*sinks)
+    if recording_name:
+        rec.send_recording_name(recording_name)
+    if blueprint is not None:
+        rec.send_blueprint(blueprint, make_active=True, make_default=True)
+    return VizStream(rec=rec, plan=plan)
+
+
 def open_stream(
     options: RerunOptions,
     run_dir: Path | None,
@@ -104,73 +190,41 @@ def open_stream(
     blueprint: Any = None,
     application_id: str = APPLICATION_ID,
 ) -> VizStream | None:
-    """Open the stream the options ask for; None when they say ``off``.
-
-    Args:
-        options: the command's rerun options.
-        run_dir: the run folder (where ``rerun.rrd`` goes by default).
-        recording_name: shown in the viewer's recording list.
-        blueprint: an ``rerun.blueprint.Blueprint`` to send as the default layout.
-        application_id: the rerun application id; runs of one id share a viewer layout.
+    """Plan and open the stream the options ask for, in this process; None for ``off``.
 
     Raises:
         VizError: the ``.rrd`` file cannot be created.
     """
-    if not options.enabled:
+    plan = plan_stream(options, run_dir)
+    if plan is None:
         return None
-    import rerun as rr
-
-    mode = options.resolved_mode()
-    rec = rr.RecordingStream(application_id, recording_id=uuid.uuid4())
-    stream = VizStream(rec=rec, mode=mode)
-    sinks: list[Any] = []
-    if mode in (RerunMode.SPAWN, RerunMode.CONNECT):
-        endpoint = _viewer(options, mode, stream)
-        if endpoint is not None:
-            stream.viewer_url = endpoint.url
-            sinks.append(rr.GrpcSink(endpoint.url))
-    if stream.viewer_url is None or options.file is not None:
-        if stream.viewer_url is None:
-            stream.mode = RerunMode.SAVE
-        path = options.file_path(run_dir)
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            path.touch()
-        except OSError as err:
-            raise VizError(f"--rerun-file: cannot write {path}: {err.strerror or err}") from err
-        stream.file = path
-        sinks.append(rr.FileSink(path))
-    rec.set_sinks(*sinks)
-    if recording_name:
-        rec.send_recording_name(recording_name)
-    if blueprint is not None:
-        rec.send_blueprint(blueprint, make_active=True, make_default=True)
-    return stream
+    return open_plan(plan, recording_name, blueprint, application_id)
 
 
-def _viewer(options: RerunOptions, mode: RerunMode, stream: VizStream) -> Endpoint | None:
+def _viewer(options: RerunOptions, plan: StreamPlan) -> Endpoint | None:
     """The endpoint to stream to, having started the viewer for spawn; None: fall back."""
     endpoint = options.endpoint()
+    mode = plan.mode
     if mode is RerunMode.SPAWN:
         from rerun._spawn import _spawn_viewer  # the SDK's own spawn, without connecting
 
         exe = _viewer_executable()
         if exe is None:
-            return _fallback(stream, "cannot start a rerun viewer: no 'rerun' executable found")
+            return _fallback(plan, "cannot start a rerun viewer: no 'rerun' executable found")
         if reachable(endpoint, timeout=0.2) is not None:
             try:
                 _spawn_viewer(port=endpoint.port, executable_path=exe, hide_welcome_screen=True)
             except Exception as err:  # the SDK raises bare errors when the viewer fails
-                return _fallback(stream, f"cannot start a rerun viewer: {err}")
+                return _fallback(plan, f"cannot start a rerun viewer: {err}")
     reason = reachable(endpoint)
     if reason is not None:
         what = "started" if mode is RerunMode.SPAWN else "reachable"
-        return _fallback(stream, f"rerun viewer at {endpoint.url} is not {what} ({reason})")
+        return _fallback(plan, f"rerun viewer at {endpoint.url} is not {what} ({reason})")
     return endpoint
 
 
-def _fallback(stream: VizStream, message: str) -> None:
+def _fallback(plan: StreamPlan, message: str) -> None:
     message += "; saving the stream to a file instead"
-    stream.warnings.append(message)
+    plan.warnings.append(message)
     log.warning(message)
     return None

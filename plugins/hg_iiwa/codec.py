@@ -16,9 +16,10 @@ Every way a datagram can be wrong raises :class:`FriDecodeError` with a ``kind``
 
 from __future__ import annotations
 
+import math
 import struct
 import zlib
-from enum import Enum
+from enum import Enum, IntEnum
 from typing import Any
 
 import numpy as np
@@ -175,12 +176,12 @@ def _serialize(message: Any, framing: Framing) -> bytes:
 
 
 def _joints(values: Any, name: str) -> Array:
-    if len(values) != N_JOINTS:
-        raise FriDecodeError("joint-array", f"{name} has {len(values)} values, expected 7")
-    a = np.array(values, dtype=float)
-    if not np.all(np.isfinite(a)):
-        raise FriDecodeError("non-finite", f"{name} = {a.tolist()}")
-    return a
+    v = values[:]  # a list of floats: much faster to check and convert than the container
+    if len(v) != N_JOINTS:
+        raise FriDecodeError("joint-array", f"{name} has {len(v)} values, expected 7")
+    if not all(map(math.isfinite, v)):
+        raise FriDecodeError("non-finite", f"{name} = {v}")
+    return np.array(v)
 
 
 def _optional_joints(parent: Any, field: str) -> Array | None:
@@ -194,8 +195,21 @@ def _put_joints(target: Any, values: Array, name: str) -> None:
     target.value.extend(a.tolist())
 
 
-def _enum(kind: type[Any], parent: Any, field: str) -> Any:
-    return kind(getattr(parent, field)) if parent.HasField(field) else None
+def _members(kind: type[IntEnum]) -> tuple[Any, ...]:
+    """The members of an enum with values 0 ... n-1, indexable by value (faster than calls)."""
+    members = tuple(kind)
+    assert [int(m) for m in members] == list(range(len(members)))
+    return members
+
+
+_ENUMS = {kind: _members(kind) for kind in (
+    SessionState, Quality, SafetyState, OperationMode, DriveState, ControlMode,
+    ClientCommandMode, OverlayType)}
+
+
+def _enum(kind: type[IntEnum], parent: Any, field: str) -> Any:
+    # proto2 enums are closed: a value the schema does not know leaves the field unset.
+    return _ENUMS[kind][getattr(parent, field)] if parent.HasField(field) else None
 
 
 def decode_monitoring(datagram: bytes, framing: Framing) -> Monitoring:
@@ -232,14 +246,14 @@ def decode_monitoring(datagram: bytes, framing: Framing) -> Monitoring:
     return Monitoring(
         sequence=h.sequenceCounter,
         reflected_sequence=h.reflectedSequenceCounter,
-        session_state=SessionState(ci.sessionState),
-        quality=Quality(ci.quality),
+        session_state=_ENUMS[SessionState][ci.sessionState],
+        quality=_ENUMS[Quality][ci.quality],
         send_period_ms=ci.sendPeriod if ci.HasField("sendPeriod") else None,
         receive_multiplier=ci.receiveMultiplier if ci.HasField("receiveMultiplier") else None,
         safety_state=_enum(SafetyState, ri, "safetyState"),
         operation_mode=_enum(OperationMode, ri, "operationMode"),
         control_mode=_enum(ControlMode, ri, "controlMode"),
-        drive_states=tuple(DriveState(s) for s in ri.driveState),
+        drive_states=tuple(_ENUMS[DriveState][s] for s in ri.driveState),
         q_measured=_optional_joints(md, "measuredJointPosition"),
         tau_measured=_optional_joints(md, "measuredTorque"),
         q_commanded=_optional_joints(md, "commandedJointPosition"),

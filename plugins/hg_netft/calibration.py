@@ -11,9 +11,11 @@ import math
 import re
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
+from typing import Annotated
 
 import numpy as np
 from numpy.typing import NDArray
+from pydantic import AfterValidator
 
 from hgcli.core.spatial import Wrench
 from hgcli.errors import WrenchSourceError
@@ -42,7 +44,13 @@ TORQUE_UNITS: dict[str, float] = {
 
 #: The spellings shown when a unit is unknown.
 FORCE_NAMES = "N, mN, kN, lbf, klbf, ozf, kgf, gf"
-TORQUE_NAMES = "N-m (Nm), N-mm, N-cm, kN-m, mN-m, lbf-in, lbf-ft, klbf-in, ozf-in, kgf-cm, kgf-m, gf-cm"
+TORQUE_NAMES = ("N-m (Nm), N-mm, N-cm, kN-m, mN-m, lbf-in, lbf-ft, klbf-in, ozf-in, kgf-cm, "
+                "kgf-m, gf-cm")
+
+
+def unknown_unit_message(kind: str, unit: str) -> str:
+    known = FORCE_NAMES if kind == "force" else TORQUE_NAMES
+    return f"unknown {kind} unit {unit!r}; known: {known}"
 
 
 class UnknownUnitError(WrenchSourceError):
@@ -51,8 +59,7 @@ class UnknownUnitError(WrenchSourceError):
     def __init__(self, kind: str, unit: str, where: str) -> None:
         self.kind = kind
         self.unit = unit
-        known = FORCE_NAMES if kind == "force" else TORQUE_NAMES
-        super().__init__(f"{where}: unknown {kind} unit {unit!r}; known: {known}")
+        super().__init__(f"{where}: {unknown_unit_message(kind, unit)}")
 
 
 class CalibrationXmlError(WrenchSourceError):
@@ -78,6 +85,23 @@ def torque_factor(unit: str, where: str = "torque_units") -> float:
         return TORQUE_UNITS[_normalise(unit)]
     except KeyError:
         raise UnknownUnitError("torque", unit, where) from None
+
+
+def _check_force_unit(unit: str) -> str:
+    if _normalise(unit) not in FORCE_UNITS:
+        raise ValueError(unknown_unit_message("force", unit))
+    return unit
+
+
+def _check_torque_unit(unit: str) -> str:
+    if _normalise(unit) not in TORQUE_UNITS:
+        raise ValueError(unknown_unit_message("torque", unit))
+    return unit
+
+
+#: Config field types: a unit string, validated when the config is read.
+ForceUnit = Annotated[str, AfterValidator(_check_force_unit)]
+TorqueUnit = Annotated[str, AfterValidator(_check_torque_unit)]
 
 
 @dataclass(frozen=True)

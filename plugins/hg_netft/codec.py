@@ -47,7 +47,7 @@ class Status:
     SATURATION = 0x40000000  # bit 30: a gauge is saturated, the reading is not valid
     ERROR = 0x80000000  # bit 31: error (set together with any other condition)
 
-    #: Warnings the driver tolerates by default: a monitor condition with its summary bit.
+    #: The monitor-condition warning as the sensor sends it: with the summary bit 31.
     MONITOR_WARNING = ERROR | MONITOR_CONDITION
 
     @staticmethod

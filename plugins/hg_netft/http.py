@@ -50,10 +50,11 @@ def fetch_scale(host: str, port: int, timeout: float) -> Scale:
         with opener.open(url, timeout=timeout) as response:
             body = response.read()
     except urllib.error.HTTPError as err:
+        err.close()
         raise SensorHttpError(url, f"HTTP {err.code} {err.reason}") from err
     except urllib.error.URLError as err:
         raise SensorHttpError(url, _reason(err.reason)) from err
-    except (TimeoutError, socket.timeout) as err:
+    except TimeoutError as err:
         raise SensorHttpError(url, f"no answer within {timeout:g} s") from err
     except OSError as err:
         raise SensorHttpError(url, _reason(err)) from err

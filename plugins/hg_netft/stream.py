@@ -7,8 +7,9 @@ newest usable record; it touches no socket and no clock. What it does with each 
 - gap (rdt_sequence skips): counted (``dropped`` records, ``gaps`` events); the record is used.
 - stale (rdt_sequence not newer: a duplicate or a reordered record): counted and ignored.
 - truncated or oversized datagram: counted and ignored as a whole.
-- status word outside ``tolerated_status``: :class:`SensorStatusError` (the run ends); a
-  tolerated non-zero status (by default a monitor-condition warning) is counted, the record used.
+- status: a word made only of ``warning_bits`` (by default the monitor condition), with or
+  without the summary bit 31, is a warning: counted, the record used. Any other non-zero word
+  (bit 31 alone, saturation, other device bits) is :class:`SensorStatusError`: the run ends.
 - stalled sensor (ft_sequence does not advance while rdt_sequence does): counted; the record is
   not new data, so the tick counts as missed.
 - restarted sensor (ft_sequence goes back): counted and followed, unless a hardware bias was
@@ -20,19 +21,26 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 from typing import Any
 
-from hg_netft.codec import MalformedDatagramError, Record, Status, decode_datagram, is_newer, sequence_step
+from hg_netft.codec import (
+    MalformedDatagramError,
+    Record,
+    Status,
+    decode_datagram,
+    is_newer,
+    sequence_step,
+)
 from hgcli.errors import WrenchSourceError
 
 
 class SensorStatusError(WrenchSourceError):
     """A record's status word has a bit the driver does not tolerate (error, saturation, ...)."""
 
-    def __init__(self, record: Record, tolerated: int) -> None:
+    def __init__(self, record: Record, warning_bits: int) -> None:
         self.status = record.status
         self.rdt_sequence = record.rdt_sequence
         super().__init__(f"sensor status {Status.describe(record.status)} in record "
-                         f"{record.rdt_sequence}: the reading is not valid (tolerated bits: "
-                         f"0x{tolerated:08x}, option tolerated_status)")
+                         f"{record.rdt_sequence}: the reading is not valid (warning bits: "
+                         f"0x{warning_bits:08x}, option warning_bits)")
 
 
 class SensorRestartedError(WrenchSourceError):
@@ -55,7 +63,7 @@ class StreamCounters:
         stale: duplicate or reordered records (ignored).
         truncated: datagrams shorter than one record (ignored).
         oversized: datagrams that are not a whole number of records, or too many (ignored).
-        status_warnings: records with a tolerated non-zero status.
+        status_warnings: records whose status held only warning bits.
         last_status: the status word of the newest record.
         ft_stalls: records whose ft_sequence did not advance.
         ft_restarts: times ft_sequence went back.
@@ -81,13 +89,14 @@ class StreamTracker:
     """Checks each record of one stream against the previous one.
 
     Args:
-        tolerated_status: status bits that are warnings only; any other bit ends the run.
+        warning_bits: status bits that are warnings only (bit 31, the summary bit, aside); any
+            other non-zero status ends the run.
         restart_is_fatal: whether a restarted sensor ends the run (a hardware bias is in use).
     """
 
-    def __init__(self, tolerated_status: int = Status.MONITOR_WARNING,
+    def __init__(self, warning_bits: int = Status.MONITOR_CONDITION,
                  restart_is_fatal: bool = False) -> None:
-        self.tolerated_status = tolerated_status
+        self.warning_bits = warning_bits
         self.restart_is_fatal = restart_is_fatal
         self.counters = StreamCounters()
         self.last_rdt: int | None = None
@@ -102,7 +111,7 @@ class StreamTracker:
         """Check the records of one datagram; return its newest new record, or None.
 
         Raises:
-            SensorStatusError: a new record with a status bit outside ``tolerated_status``.
+            SensorStatusError: a new record whose status is not a warning.
             SensorRestartedError: ft_sequence went back and ``restart_is_fatal``.
         """
         c = self.counters
@@ -134,9 +143,10 @@ class StreamTracker:
                 c.gaps += 1
         self.last_rdt = record.rdt_sequence
         c.last_status = record.status
-        if record.status & ~self.tolerated_status:
-            raise SensorStatusError(record, self.tolerated_status)
         if record.status:
+            condition = record.status & ~Status.ERROR
+            if not condition or condition & ~self.warning_bits:
+                raise SensorStatusError(record, self.warning_bits)
             c.status_warnings += 1
         if self.last_ft is not None:
             step = sequence_step(record.ft_sequence, self.last_ft)

@@ -139,7 +139,7 @@ def _enable_timestamps(sock: socket.socket) -> bool:
 
 def _kernel_stamp(ancdata: list[tuple[int, int, bytes]]) -> int | None:
     for level, kind, payload in ancdata:
-        if level == socket.SOL_SOCKET and kind == _SO_TIMESTAMPNS and len(payload) >= _TIMESPEC.size:
+        if (level, kind) == (socket.SOL_SOCKET, _SO_TIMESTAMPNS) and len(payload) >= _TIMESPEC.size:
             sec, nsec = _TIMESPEC.unpack_from(payload)
             return sec * 1_000_000_000 + nsec
     return None

@@ -55,6 +55,7 @@ class Scenario(Strict):
     start_q_deg: list[float] | None = Field(None, min_length=7, max_length=7)
     phases: list[Phase]
     settle: float = Field(0.5, ge=0.0, description="hands-off time before the first phase [s]")
+    repeat: int = Field(1, ge=1, le=100000, description="play the phases this many times")
 
 
 class HandWrench(NamedTuple):
@@ -110,7 +111,9 @@ class Operator:
     @property
     def phase(self) -> Phase | None:
         phases = self.scenario.phases
-        return phases[self._index] if 0 <= self._index < len(phases) else None
+        if 0 <= self._index < len(phases) * self.scenario.repeat:
+            return phases[self._index % len(phases)]
+        return None
 
     def progress(self, phase: Phase, p_tcp: Array, R_tcp: Array) -> float:
         """How far the current phase has got, in its target's unit."""

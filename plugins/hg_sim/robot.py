@@ -144,8 +144,10 @@ class SimRobot(RobotDriver):
         self._kv = -self.model.actuator_biasprm[:, 2].copy()
         self._ctrl_from = q0.copy()
         self._ctrl_to = q0.copy()
-        self._servo_ff = np.zeros(7)
+        self._lead = np.zeros(7)
         self._qdot_cmd = np.zeros(7)
+        self._qddot_cmd = np.zeros(7)
+        self._accel_alpha = 1.0 - np.exp(-2.0 * np.pi * 30.0 * self.period)
         self._sensor_site = _site(self.model, "ft_sensor")
         self._tcp_site = _site(self.model, "tcp")
         self._grip_site = _site(self.model, "grip")
@@ -187,18 +189,23 @@ class SimRobot(RobotDriver):
         q = np.asarray(q, dtype=float)
         if q.shape != (7,) or not np.all(np.isfinite(q)):
             raise DriverError(f"joint command must be 7 finite values, got {q.tolist()}")
+        # Servo feed-forward of the commanded speed (kv q_dot_c) and acceleration (M q_ddot_c),
+        # as industrial position servos have, so that a moving command is tracked without the
+        # lag of a pure PD servo. It is applied as a lead of the actuator's set-point,
+        # (kv q_dot_c + M q_ddot_c) / kp, so the actuator's torque limit bounds the total.
+        qdot_cmd = (q - self._ctrl_to) / self.period
+        lead = np.zeros(self.model.nv)
         if self.cfg.velocity_feedforward:
-            # The servo's velocity feed-forward: kv times the commanded speed, so that a
-            # moving command is tracked without the lag of a pure PD servo.
-            qdot_cmd = (q - self._ctrl_to) / self.period
-            self._servo_ff = self._kv * qdot_cmd
-            if self.cfg.acceleration_feedforward:
-                qddot_cmd = (qdot_cmd - self._qdot_cmd) / self.period
-                inertial = np.zeros(self.model.nv)
-                mujoco.mj_mulM(self.model, self.data, inertial, qddot_cmd)
-                self._servo_ff = self._servo_ff + inertial
-            self._qdot_cmd = qdot_cmd
-            self.data.qfrc_applied[:] = self._servo_ff
+            lead += self._kv * qdot_cmd
+        if self.cfg.acceleration_feedforward:
+            # Differentiating a command twice amplifies its tick-to-tick jitter: low-pass it.
+            qddot_raw = (qdot_cmd - self._qdot_cmd) / self.period
+            self._qddot_cmd += self._accel_alpha * (qddot_raw - self._qddot_cmd)
+            inertial = np.zeros(self.model.nv)
+            mujoco.mj_mulM(self.model, self.data, inertial, self._qddot_cmd)
+            lead += inertial
+        self._qdot_cmd = qdot_cmd
+        self._lead = lead / self.cfg.stiffness
         self._ctrl_from = self._ctrl_to
         self._ctrl_to = q.copy()
         self._commanded = True
@@ -227,7 +234,8 @@ class SimRobot(RobotDriver):
             self._apply_operator()
         n = self.cfg.substeps
         for i in range(1, n + 1):
-            self.data.ctrl[:] = self._ctrl_from + (self._ctrl_to - self._ctrl_from) * (i / n)
+            self.data.ctrl[:] = (self._ctrl_from + (self._ctrl_to - self._ctrl_from) * (i / n)
+                                 + self._lead)
             mujoco.mj_step(self.model, self.data)
         if self._viewer is not None:
             if not self._viewer.is_running():
@@ -267,7 +275,7 @@ class SimRobot(RobotDriver):
         return self._hand.copy()
 
     def _make_state(self) -> RobotState:
-        tau_ext = -(self.data.qfrc_actuator + self._servo_ff)
+        tau_ext = -self.data.qfrc_actuator.copy()
         tau_model = -self.data.qfrc_gravcomp.copy()
         noise = self.rng.normal(0.0, self.cfg.torque_noise, 7) if self.cfg.torque_noise else 0.0
         events = tuple(self._events)
@@ -278,6 +286,6 @@ class SimRobot(RobotDriver):
             tau_measured=tau_model + tau_ext + noise,
             tau_external=tau_ext + noise,
             events=events,
-            q_commanded=self.data.ctrl.copy(),
+            q_commanded=self._ctrl_to.copy(),
         )
 

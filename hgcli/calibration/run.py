@@ -1,0 +1,214 @@
+"""Running `hg calibrate` as a library call: plan, check, move and sample, fit, write.
+
+Order matters for safety and for "nothing written": the pose set is planned and judged with the
+robot open but before any command (an unreachable or ill-conditioned set refuses without a
+motion); the fit runs after the robot is closed; the run folder, the report and the tool file are
+written only after every check passed, the tool file atomically.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from hgcli import session
+from hgcli.config import ToolConfig
+from hgcli.errors import ConfigError
+from hgcli.core import payload
+from hgcli.plugin_api import PluginContext
+
+from . import fit, poses, procedure, report, toolfile
+from .errors import CalibrationError, UnreachablePoseError
+
+log = logging.getLogger(__name__)
+
+ModelChoice = Literal["auto", "wrench", "joint"]
+
+
+@dataclass
+class CalibrateRequest:
+    """Everything `hg calibrate` was asked.
+
+    Attributes:
+        robot, wrench: plugin names.
+        tool: the tool as the user believes it (its sensor pose, TCP and grip are used; mass
+            and centre of mass are what is identified, or known with ``bias_only``).
+        out: the run folder for report.json, report.txt (and tool.toml unless ``output``);
+            created only after a successful fit.
+        output: where the tool file goes (replaced atomically); default ``out/tool.toml``.
+        pose_file: the user's pose set, or None for the default set.
+        bias_only: re-estimate f0 and tau0 only.
+        model: ``wrench`` (10-parameter model of F/T readings), ``joint`` (joint-space model of
+            external joint torques), ``auto``: joint for the ``joint-torque`` source.
+        margin_deg: required distance of every joint from its limits at every pose [deg].
+        scenario: a simulated operator (sim only), e.g. to show a touched tool being refused.
+    """
+
+    robot: str
+    wrench: str
+    tool: ToolConfig
+    out: Path
+    output: Path | None = None
+    pose_file: Path | None = None
+    bias_only: bool = False
+    model: ModelChoice = "auto"
+    robot_options: dict[str, Any] = field(default_factory=dict)
+    wrench_options: dict[str, Any] = field(default_factory=dict)
+    seed: int = 0
+    period: float = 0.001
+    margin_deg: float = 10.0
+    scenario: Path | None = None
+    motion: procedure.MotionSettings = field(default_factory=procedure.MotionSettings)
+    limits: fit.AcceptanceLimits = field(default_factory=fit.AcceptanceLimits)
+    progress: procedure.ProgressFn | None = None
+
+
+@dataclass(frozen=True)
+class CalibrationOutcome:
+    """A successful calibration.
+
+    Attributes:
+        tool: the calibrated tool (as written).
+        tool_file: where it was written.
+        report: the report dict (also in ``run_dir/report.json``).
+        text: the printed report.
+        run_dir: the run folder.
+    """
+
+    tool: ToolConfig
+    tool_file: Path
+    report: dict[str, Any]
+    text: str
+    run_dir: Path
+
+
+def model_for(req: CalibrateRequest) -> Literal["wrench", "joint", "bias"]:
+    if req.bias_only:
+        return "bias"
+    if req.model == "auto":
+        return "joint" if req.wrench == "joint-torque" else "wrench"
+    return req.model
+
+
+def run_calibrate(req: CalibrateRequest) -> CalibrationOutcome:
+    """Calibrate; raises a :class:`~hgcli.calibration.errors.CalibrationError` (or another
+    :class:`~hgcli.errors.HgError`) with nothing written when anything is wrong."""
+    kind = model_for(req)
+    if req.output is not None and not req.output.parent.is_dir():
+        raise ConfigError(str(req.output), [f"folder {req.output.parent} does not exist"])
+    pose_set = (poses.load_pose_file(req.pose_file) if req.pose_file is not None
+                else poses.bias_pose_file() if kind == "bias" else poses.default_pose_file())
+    context = PluginContext(tool=req.tool, period=req.period, seed=req.seed,
+                            scenario=req.scenario, output_dir=None)
+    plugins = session.make_plugins(req.robot, req.wrench, context, req.robot_options,
+                                   req.wrench_options)
+    robot, source = plugins.robot, plugins.source
+    kinematics = session.make_kinematics(req.tool, robot.model_path)
+    limits = session.joint_limits(robot)
+    with robot, source:
+        source.bind(robot)
+        state = robot.read()
+        q_start = state.q if state.q_commanded is None else state.q_commanded
+        planned = poses.plan_poses(pose_set, kinematics, q_start, limits,
+                                   np.deg2rad(req.margin_deg), strict=req.pose_file is not None)
+        _check_planned(planned, kind, kinematics, req.limits)
+        measurements = procedure.measure(robot, source, kinematics, planned, limits, req.period,
+                                         req.motion, req.progress)
+        status = {"robot": robot.status(), "wrench": source.status()}
+    tool, estimate = _fit(kind, measurements, req)
+    coverage = payload.gravity_coverage([m.gravity_in_sensor for m in measurements])
+    rep = {
+        "command": "calibrate",
+        "created": _dt.datetime.now(_dt.timezone.utc).isoformat(),
+        "model": kind, "robot": req.robot, "wrench": req.wrench, "tool_name": req.tool.name,
+        "pose_file": str(req.pose_file) if req.pose_file else None, "seed": req.seed,
+        "estimate": report.estimate_dict(estimate),
+        "coverage": {"distinct": coverage.distinct, "missing": list(coverage.missing)},
+        "poses": report.pose_dicts(measurements),
+        "settings": {"motion": vars(req.motion), "margin_deg": req.margin_deg},
+        "limits": vars(req.limits), "status": status,
+    }
+    tool = tool.model_copy(update={"calibration": _calibration_record(tool, kind, rep)})
+    req.out.mkdir(parents=True, exist_ok=True)
+    destination = req.output if req.output is not None else req.out / "tool.toml"
+    rep["tool_file"] = str(destination)
+    rep["report_file"] = str(req.out / "report.json")
+    header = (f"Tool file written by `hg calibrate` on {rep['created'][:19]} UTC ({kind} model, "
+              f"{len(measurements)} poses, wrench source {req.wrench}).\n"
+              "Identified: " + ("force_bias, torque_bias" if kind == "bias" else
+                                "mass, com" + (", force_bias, torque_bias" if kind == "wrench"
+                                               else "")) + "; see [calibration] and "
+              f"{rep['report_file']}.")
+    toolfile.write_tool_file(tool, destination, header)
+    text = report.format_report(rep)
+    (req.out / "report.json").write_text(json.dumps(rep, indent=2, default=str) + "\n",
+                                         encoding="utf-8")
+    (req.out / "report.txt").write_text(text + "\n", encoding="utf-8")
+    return CalibrationOutcome(tool, destination, rep, text, req.out)
+
+
+def _check_planned(planned: list[poses.PlannedPose], kind: str, kinematics: Any,
+                   limits: fit.AcceptanceLimits) -> None:
+    """Judge the pose set before the robot moves."""
+    g = np.array([p.gravity_in_sensor for p in planned]).reshape(-1, 3)
+    if kind == "bias":
+        if not planned:
+            raise UnreachablePoseError("bias pose set", "no pose is reachable")
+        return
+    if kind == "joint":
+        snaps = [kinematics.compute(p.q) for p in planned]
+        fit.check_pose_set(g, limits, "joint",
+                           np.array([procedure.jacobian_at_sensor(s) for s in snaps]),
+                           np.array([s.R_base_sensor for s in snaps]))
+    else:
+        fit.check_pose_set(g, limits)
+
+
+def _fit(kind: str, measurements: list[procedure.PoseMeasurement],
+         req: CalibrateRequest) -> tuple[ToolConfig, report.Estimate]:
+    if kind == "bias":
+        bias = fit.fit_bias(measurements, req.tool.mass, np.asarray(req.tool.com), req.limits)
+        return req.tool.model_copy(update={"force_bias": bias.force_bias.tolist(),
+                                           "torque_bias": bias.torque_bias.tolist()}), bias
+    if kind == "joint":
+        joint = fit.fit_joint(measurements, req.limits)
+        est: report.Estimate = joint
+        update: dict[str, Any] = {"mass": joint.mass, "com": joint.com_in_sensor.tolist()}
+    else:
+        wrench = fit.fit_wrench(measurements, req.limits)
+        est = wrench
+        update = {"mass": wrench.mass, "com": wrench.com_in_sensor.tolist(),
+                  "force_bias": wrench.force_bias.tolist(),
+                  "torque_bias": wrench.torque_bias.tolist()}
+    if not update["mass"] > 0.0:
+        raise CalibrationError(f"the fitted mass {update['mass']:.4g} kg is not positive: the "
+                               "sensor sign or the mounting is wrong; nothing was written")
+    return req.tool.model_copy(update=update), est
+
+
+def _calibration_record(tool: ToolConfig, kind: str, rep: dict[str, Any]) -> dict[str, Any]:
+    """The [calibration] table of the tool file: when, how, and how well."""
+    e = rep["estimate"]
+    record: dict[str, Any] = dict(tool.calibration or {})
+    common = {"robot": rep["robot"], "wrench": rep["wrench"], "poses": e["poses"]}
+    if kind == "bias":
+        record.update(bias_date=rep["created"], bias_poses=e["poses"],
+                      force_bias_std=e["force_bias_std_N"], torque_bias_std=e["torque_bias_std_Nm"])
+        return record
+    record = {"date": rep["created"], "model": kind, **common, "mass_std": e["mass_std_kg"],
+              "com_std": e["com_std_m"], "condition_number": e["condition_number"],
+              "residual_rms": list(e["residual_rms"].values())}
+    if kind == "wrench":
+        record.update(force_bias_std=e["force_bias_std_N"], torque_bias_std=e["torque_bias_std_Nm"])
+    else:
+        record.update(joint_offsets=e["joint_offsets_Nm"])
+    return record
+
+
+__all__ = ["CalibrateRequest", "CalibrationOutcome", "model_for", "run_calibrate"]

@@ -1,0 +1,114 @@
+"""`hg evaluate`: how precise a guided path was (path-error table, HTML report)."""
+
+from __future__ import annotations
+
+import json
+import sys
+import warnings
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import TypeVar
+
+import typer
+
+T = TypeVar("T")
+
+evaluate_app = typer.Typer(
+    name="evaluate",
+    no_args_is_help=True,
+    add_completion=False,
+    help="Measure how precise a guided path was: deviation from a nominal path, drift, report.",
+)
+
+NOMINAL = typer.Option(
+    "auto",
+    "--nominal",
+    help="auto (a straight line from each segment's start along the guided axis, as in the "
+    "paper) or a nominal file: line, polyline, plane or taught waypoints "
+    "(TOML or JSON, docs/evaluate.md).",
+)
+RECORDING = typer.Argument(..., help="recording.csv of a run, or the run folder.")
+RECORDINGS = typer.Argument(..., help="Recordings (or run folders) to report.")
+OUT = typer.Option(..., "--out", "-o", help="Folder for report.html and the PNGs.")
+JSON = typer.Option(False, "--json", help="Print JSON (mm, deg, s) for scripts.")
+
+
+@contextmanager
+def _warnings_as_lines() -> Iterator[None]:
+    """Show warnings (a truncated recording) as one line each on stderr."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            yield
+        finally:
+            for w in caught:
+                print(f"hg: warning: {w.message}", file=sys.stderr)
+
+
+def _nominal(value: str):  # -> NominalPath | None
+    from hgcli.evaluate import load_nominal
+
+    return None if value.strip().lower() == "auto" else load_nominal(Path(value))
+
+
+def _evaluate(recordings: list[Path], nominal: str) -> list:
+    from hgcli.evaluate import evaluate_file
+
+    nom = _nominal(nominal)
+    return [_quiet(lambda r=r: evaluate_file(r, nom)) for r in recordings]
+
+
+def _quiet(f: Callable[[], T]) -> T:
+    with _warnings_as_lines():
+        return f()
+
+
+@evaluate_app.command(name="path-error")
+def path_error(
+    recording: Path = RECORDING,
+    nominal: str = NOMINAL,
+    as_json: bool = JSON,
+) -> None:
+    """Deviation of the measured TCP path from its nominal path, per motion segment.
+
+    For each segment: path length, duration, max / RMS / final deviation per base axis in mm,
+    orientation deviation in degrees, motion-group switches, peak and mean speed; for each
+    hands-off interval: the drift.
+    """
+    from hgcli.evaluate import format_result, to_json
+
+    (res,) = _evaluate([recording], nominal)
+    typer.echo(json.dumps(to_json(res), indent=2) if as_json else format_result(res))
+
+
+@evaluate_app.command(name="report")
+def report(
+    recordings: list[Path] = RECORDINGS,
+    out: Path = OUT,
+    nominal: str = NOMINAL,
+) -> None:
+    """A self-contained HTML report with figures; several recordings are compared side by side.
+
+    Figures: position along the guided axis and hand force (the paper's Fig. 6), nominal against
+    real path (Fig. 7), raw against compensated wrench, motion-group timeline, loop period.
+    """
+    from hgcli.evaluate import format_comparison
+    from hgcli.evaluate.report import write_report
+
+    results = _evaluate(recordings, nominal)
+    files = write_report(results, out)
+    if len(results) > 1:
+        typer.echo(format_comparison(results))
+    else:
+        r = results[0]
+        typer.echo(
+            f"{r.name}: max deviation {r.max_deviation * 1e3:.4f} mm, RMS "
+            f"{r.rms_deviation * 1e3:.4f} mm over {r.main.path_length * 1e3:.1f} mm"
+        )
+    typer.echo(f"report: {files.html}  (open it in a browser; figures in {out})")
+
+
+def register(app: typer.Typer) -> None:
+    """Add `hg evaluate` to the main app."""
+    app.add_typer(evaluate_app, name="evaluate")

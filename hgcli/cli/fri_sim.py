@@ -1,0 +1,132 @@
+"""`hg fri-sim`: a simulated KUKA Sunrise controller on loopback, to dry-run the `iiwa` robot.
+
+Imports nothing heavy at module level: `hg` imports this module at start-up, and only running
+the command loads the simulation (MuJoCo with ``--backend mujoco``).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import typer
+
+from hgcli.cli import common
+
+
+def register(app: typer.Typer) -> None:
+    app.command(name="fri-sim")(fri_sim)
+
+
+def fri_sim(
+    port: int = typer.Option(None, "--port", help="UDP port the controller sends from "
+                                                   "(default 30201; the client's "
+                                                   "controller_port)."),
+    client_host: str = typer.Option(None, "--client-host", help="FRI client address "
+                                                                 "(default 127.0.0.1)."),
+    client_port: int = typer.Option(None, "--client-port", help="FRI client port "
+                                                                 "(default 30200)."),
+    send_period: int = typer.Option(None, "--send-period", help="Send period [ms], 1-100 "
+                                                                 "(default 1)."),
+    receive_multiplier: int = typer.Option(None, "--receive-multiplier",
+                                           help="The client answers every N-th message."),
+    fri_version: str = typer.Option(None, "--fri-version",
+                                    help="1.11, 1.14, 1.15, 1.16 (default), 2.5 or 2.7."),
+    client_command_mode: str = typer.Option(
+        None, "--client-command-mode", help="position (default), wrench, torque, "
+                                            "cartesian-pose, none."),
+    control_mode: str = typer.Option(None, "--control-mode",
+                                     help="position (default), joint-impedance, "
+                                          "cartesian-impedance, none."),
+    loss: float = typer.Option(None, "--loss", help="Fraction of monitoring messages lost."),
+    answer_loss: float = typer.Option(None, "--answer-loss", help="Fraction of answers lost."),
+    delay: float = typer.Option(None, "--delay", help="Extra delay of each message [ms]."),
+    reorder: float = typer.Option(None, "--reorder", help="Chance a message is reordered."),
+    overlay_duration: float = typer.Option(None, "--overlay-duration",
+                                           help="End the overlay after this long [s]."),
+    overlays: int = typer.Option(None, "--overlays", help="Overlays to run (default 1)."),
+    backend: str = typer.Option("mujoco", "--backend",
+                                help="mujoco (the simulation with a simulated operator) or "
+                                     "kinematic (an ideal servo, no physics)."),
+    operator: str = typer.Option(
+        None, "--operator", help="Simulated operator scenario (configs/scenarios/ name or "
+                                 "file); default paper with --backend mujoco; 'none'."),
+    tool: str = common.TOOL,
+    sim_config: Path = typer.Option(None, "--sim-config",
+                                    help="TOML of the `sim` robot's options (mujoco backend)."),
+    config: Path = typer.Option(None, "--config",
+                                help="TOML of the simulated controller's options "
+                                     "(docs/fri.md); command-line options override it."),
+    duration: float = typer.Option(None, "--duration", help="Stop after this long [s]."),
+    stats_json: Path = typer.Option(None, "--stats-json",
+                                    help="Write the controller's statistics here."),
+    seed: int = common.SEED,
+) -> None:
+    """Simulate the robot's Sunrise controller for the `iiwa` robot, on this computer.
+
+    Opens an FRI session towards the client (the `iiwa` robot of hg guide or hg calibrate),
+    starts a joint overlay once the client answers, applies its joint targets to the robot
+    simulation and ends when the overlay and the session are over (or on Ctrl-C). The client
+    needs controller_port = the --port here (docs/fri/loopback.toml).
+    """
+    from hgcli import session
+    from hgcli.config import validate
+    from hg_iiwa.controller_sim import ControllerSim, ControllerSimConfig
+
+    data: dict[str, Any] = session.options_from(config)
+    overrides = {
+        "port": port, "client_host": client_host, "client_port": client_port,
+        "send_period_ms": send_period, "receive_multiplier": receive_multiplier,
+        "fri_version": fri_version, "client_command_mode": client_command_mode,
+        "control_mode": control_mode, "loss": loss, "answer_loss": answer_loss,
+        "delay_ms": delay, "reorder": reorder, "overlay_duration_s": overlay_duration,
+        "overlays": overlays,
+    }
+    data.update({k: v for k, v in overrides.items() if v is not None})
+    data.setdefault("seed", seed)
+    cfg = validate(ControllerSimConfig, data, str(config) if config else "fri-sim options")
+    if backend == "mujoco":
+        from hg_iiwa.sim_mujoco import MujocoBackend
+
+        scenario = common.default_scenario("sim", operator)
+        options = session.options_from(sim_config)
+        if cfg.start_q_deg is not None:
+            options["start_q_deg"] = cfg.start_q_deg
+        sim = ControllerSim(cfg, MujocoBackend(session.load_tool(tool), scenario, seed, options))
+        what = f"MuJoCo, operator {scenario.stem if scenario else 'none'}"
+    elif backend == "kinematic":
+        if operator not in (None, "none"):
+            from hgcli.errors import ConfigError
+
+            raise ConfigError("--operator", ["needs --backend mujoco"])
+        sim = ControllerSim(cfg)
+        what = "kinematic servo"
+    else:
+        from hgcli.errors import ConfigError
+
+        raise ConfigError("--backend", [f"{backend!r}: expected mujoco or kinematic"])
+    host, bound = sim.open()
+    typer.echo(f"fri-sim: controller {host}:{bound} -> client {cfg.client_host}:"
+               f"{cfg.client_port}; FRI {cfg.fri_version} ({sim.framing.value}), send period "
+               f"{cfg.send_period_ms} ms, receive multiplier {cfg.receive_multiplier}, "
+               f"{cfg.client_command_mode} in {cfg.control_mode} control; robot: {what}")
+    typer.echo(f"fri-sim: the client needs controller_host = \"{host}\", controller_port = "
+               f"{bound} (e.g. --robot iiwa --robot-config docs/fri/loopback.toml)")
+    try:
+        stats = sim.run(duration)
+    except KeyboardInterrupt:
+        stats = sim.stats
+    summary = stats.summary()
+    lat = summary["answer_latency_us"]
+    typer.echo(f"fri-sim: {summary['cycles']} cycles, {summary['commands']} joint targets "
+               f"applied, answers on time {summary['on_time']}, late {summary['late']}, "
+               f"missed cycles {summary['missed_cycles']}; round trip p50 {lat['p50']:.0f} us, "
+               f"p99 {lat['p99']:.0f} us, max {lat['max']:.0f} us")
+    for line in summary["transitions"]:
+        typer.echo(f"fri-sim:   {line}")
+    if stats.rejected:
+        typer.echo(f"fri-sim: overlay aborted: {stats.rejected}")
+    if stats_json is not None:
+        stats_json.write_text(json.dumps(summary, indent=2, default=float) + "\n",
+                              encoding="utf-8")

@@ -1,0 +1,436 @@
+"""The `iiwa` robot: a KUKA LBR iiwa through FRI, as the client of a Sunrise joint overlay.
+
+The Sunrise application on the robot opens an FRI session towards this computer and starts a
+joint-position overlay on a position hold (docs/fri.md). The driver is the FRI client:
+
+- :meth:`IiwaDriver.read` answers the controller's monitoring messages until the next one that
+  wants a joint command in COMMANDING_ACTIVE, and returns it as a :class:`RobotState`:
+  measured joint positions, measured and external joint torques (times ``torque_sign``, so that
+  ``tau_external = J^T w_ext``), and the interpolator (ipo) position as ``q_commanded``.
+- :meth:`IiwaDriver.command` checks the target against the joint ranges and speeds of the
+  iiwa 7 (``hgcli.robot_model.read_limits``) and sends it as that message's answer. A target
+  outside them is not sent: the robot gets the previous target (it holds) and the driver stops.
+- The driver stops with a :class:`DriverError` naming the reason when the controller leaves
+  COMMANDING_ACTIVE, the connection quality drops below GOOD, a safety stop is reported,
+  nothing arrives for ``receive_timeout_s``, or the overlay is not one it may command
+  (client command mode other than POSITION, control mode other than position control, a
+  command period other than the control period). Once stopped it sends nothing more; the
+  controller then ends the overlay and holds the robot.
+
+Codec (:mod:`hg_iiwa.codec`), session (:mod:`hg_iiwa.session`) and socket
+(:mod:`hg_iiwa.transport`) are separate; this module only wires them to the driver interface.
+It never imports MuJoCo.
+"""
+
+from __future__ import annotations
+
+import ipaddress
+import logging
+import os
+import time
+from collections import Counter
+from typing import Any, Literal
+
+import numpy as np
+from pydantic import Field, field_validator
+
+from hgcli.config import Strict
+from hgcli.errors import DriverError
+from hgcli.plugin_api import PluginContext, RobotDriver, RobotState
+from hgcli.robot_model import JOINT_NAMES, read_limits
+
+from .codec import Framing, FriDecodeError, decode_monitoring, encode_command, framing_for
+from .codec import sniff_framing
+from .latency import LatencyHistogram
+from .messages import Array, Command, Monitoring, Quality, SafetyState, SessionState
+from .session import ClientSession, Reaction
+from .transport import UdpTransport
+
+log = logging.getLogger(__name__)
+
+__all__ = ["IiwaConfig", "IiwaDriver"]
+
+_MAX_TRANSITIONS = 64  # kept for the run summary
+
+
+class IiwaConfig(Strict):
+    """Options of the `iiwa` robot (``--robot-config`` TOML); docs/fri.md explains each."""
+
+    controller_host: str = Field(
+        "127.0.0.1", description="IPv4 address of the Sunrise controller (KONI port); the "
+                                 "default is the loopback simulator of `hg fri-sim`")
+    controller_port: int = Field(30200, ge=1, le=65535,
+                                 description="port the controller sends from")
+    client_host: str = Field("0.0.0.0", description="local address to bind (0.0.0.0: all)")
+    client_port: int = Field(30200, ge=0, le=65535,
+                             description="local port the controller sends to (0: any free)")
+    fri_version: Literal["auto", "1.11", "1.14", "1.15", "1.16", "2.5", "2.7"] = Field(
+        "auto", description="controller FRI version; 'auto' detects the framing from the "
+                            "first datagram (2.7: length + CRC-32, earlier: raw)")
+    connect_timeout_s: float = Field(10.0, gt=0.0, le=600.0,
+                                     description="wait this long for the first datagram [s]")
+    start_timeout_s: float = Field(120.0, gt=0.0, le=3600.0,
+                                   description="wait this long for COMMANDING_ACTIVE [s]")
+    receive_timeout_s: float = Field(0.1, gt=0.0, le=10.0,
+                                     description="stop if nothing arrives for this long [s]")
+    torque_sign: Literal[1, -1] = Field(
+        1, description="multiplies measuredTorque and externalTorque so that "
+                       "tau_external = J^T w_ext (docs/fri.md, 'Torque sign')")
+    joint_limit_margin_deg: float = Field(
+        1.0, ge=0.0, le=10.0, description="commands stay this far inside the joint ranges [deg]")
+    joint_speed_fraction: float = Field(
+        1.0, gt=0.0, le=1.0, description="commands move at most this fraction of the joint "
+                                         "speed limits")
+    realtime_priority: int | None = Field(
+        None, ge=1, le=99, description="run the control thread SCHED_FIFO at this priority "
+                                       "while open (Linux; needs CAP_SYS_NICE or an rtprio "
+                                       "limit); None: normal scheduling")
+
+    @field_validator("controller_host", "client_host")
+    @classmethod
+    def _ipv4(cls, value: str) -> str:
+        try:
+            return str(ipaddress.IPv4Address(value))
+        except ValueError as err:
+            raise ValueError(f"{value!r} is not an IPv4 address (FRI uses IPv4 literals)") \
+                from err
+
+
+class IiwaDriver(RobotDriver):
+    """The FRI client for a KUKA LBR iiwa 7 R800 in a joint-position overlay."""
+
+    Config = IiwaConfig
+
+    def __init__(self, config: IiwaConfig, context: PluginContext) -> None:  # type: ignore[override]
+        super().__init__(config, context)
+        self.cfg = config
+        limits = read_limits(self.model_path)
+        margin = np.deg2rad(config.joint_limit_margin_deg)
+        self._q_min = limits.q_min + margin
+        self._q_max = limits.q_max - margin
+        self._qdot_max = limits.qdot_max * config.joint_speed_fraction
+        self._fixed_framing = (None if config.fri_version == "auto"
+                               else framing_for(config.fri_version))
+        self._transport = UdpTransport(config.client_host, config.client_port,
+                                       config.controller_host, config.controller_port)
+        if context.scenario is not None:
+            log.warning("the iiwa driver ignores the operator scenario %s: a simulated operator "
+                        "pushes in `hg fri-sim --operator`", context.scenario)
+        self._reset()
+
+    def _reset(self) -> None:
+        self._session = ClientSession(command_period_s=self.context.period)
+        self._framing: Framing | None = self._fixed_framing
+        self._pending: tuple[Reaction, float] | None = None
+        self._last_command: Array | None = None
+        self._state: RobotState | None = None
+        self._last_msg: Monitoring | None = None
+        self._active = False
+        self._ended: str | None = None
+        self._dropped: Counter[str] = Counter()
+        self._last_decode_error = ""
+        self._superseded = 0
+        self._commands = 0
+        self._latency = LatencyHistogram()
+        self._transitions: list[str] = []
+        self._stamp0: tuple[int, int] | None = None
+        self._seq0: int | None = None
+        self._start_deadline = float("inf")
+        self._carry: tuple[Reaction, float] | None = None  # the first message, from _open
+
+    # -- life cycle -------------------------------------------------------------------------
+    def bind(self) -> tuple[str, int]:
+        """Bind the FRI socket now (``open`` does it otherwise); returns the local address."""
+        return self._transport.open()
+
+    def _open(self) -> None:
+        self._reset()
+        self.bind()
+        self._set_priority()
+        self._start_deadline = time.perf_counter() + self.cfg.start_timeout_s
+        try:
+            self._carry = self._receive(self.cfg.connect_timeout_s)
+        except BaseException:
+            self._transport.close()
+            self._restore_priority()
+            raise
+        log.info("FRI session with %s:%d: %s, framing %s", *self._transport.peer,
+                 self._carry[0].state.name, self._framing.value if self._framing else "?")
+
+    def _close(self) -> None:
+        self._transport.close()
+        self._restore_priority()
+        log.info("FRI client closed: %s", self.status())
+
+    def _set_priority(self) -> None:
+        prio = self.cfg.realtime_priority
+        self._old_policy: tuple[int, Any] | None = None
+        if prio is None:
+            return
+        try:
+            old = (os.sched_getscheduler(0), os.sched_getparam(0))
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))
+        except AttributeError as err:
+            self._transport.close()
+            raise DriverError("realtime_priority: SCHED_FIFO is not available on this "
+                              "system") from err
+        except OSError as err:
+            self._transport.close()
+            raise DriverError(f"realtime_priority {prio}: not permitted ({err.strerror}); "
+                              "grant an rtprio limit (docs/fri.md) or remove the option") \
+                from err
+        self._old_policy = old
+
+    def _restore_priority(self) -> None:
+        old = getattr(self, "_old_policy", None)
+        if old is not None:
+            try:
+                os.sched_setscheduler(0, old[0], old[1])
+            except OSError:  # pragma: no cover - dropping priority is always allowed
+                log.warning("iiwa: could not restore the scheduling policy")
+            self._old_policy = None
+
+    # -- driver interface -------------------------------------------------------------------
+    def read(self) -> RobotState:
+        if self._ended is not None:
+            raise DriverError(self._ended)
+        if self._pending is not None:  # the loop did not command the last tick: hold
+            self._answer_pending(self._last_command)
+        while True:
+            reaction, arrived = self._carry or self._receive(self.cfg.receive_timeout_s)
+            self._carry = None
+            if reaction.wants_command:
+                reaction, arrived = self._drain(reaction, arrived)
+                break
+            if reaction.due:
+                self._send(self._session.answer(reaction))
+            if not self._active and time.perf_counter() > self._start_deadline:
+                raise self._fail(f"no FRI overlay started within {self.cfg.start_timeout_s:g} s "
+                                 f"(controller in {reaction.state.name}): start the Sunrise "
+                                 "application's joint overlay")
+        msg = reaction.message
+        if msg.q_measured is None or msg.tau_measured is None or msg.tau_external is None:
+            raise self._fail("controller sent no measuredJointPosition, measuredTorque or "
+                             "externalTorque in COMMANDING_ACTIVE")
+        if self._last_command is None:
+            assert msg.ipo is not None and msg.ipo.q_ipo is not None
+            self._last_command = msg.ipo.q_ipo.copy()
+        self._active = True
+        self._pending = (reaction, arrived)
+        self._state = self._make_state(msg)
+        return self._state
+
+    def command(self, q: Array) -> None:
+        if self._ended is not None:
+            raise DriverError(self._ended)
+        if self._pending is None:
+            raise DriverError("iiwa: command() without a tick to answer (call read() first)")
+        target = np.asarray(q, dtype=float)
+        problem = self._check(target)
+        if problem is not None:
+            self._answer_pending(self._last_command)  # the robot holds the last target
+            raise self._fail(problem)
+        self._answer_pending(target)
+
+    def hold(self, q: Array) -> None:
+        """Answer the current tick with ``q`` if it is a valid target, else the last one."""
+        if self._ended is not None or self._pending is None:
+            return
+        target = np.asarray(q, dtype=float)
+        self._answer_pending(target if self._check(target) is None else self._last_command)
+
+    def last_state(self) -> RobotState:
+        if self._state is not None:
+            return self._state
+        msg = self._last_msg
+        if msg is None or msg.q_measured is None:
+            raise DriverError("iiwa: no robot state received yet")
+        return self._make_state(msg)
+
+    def status(self) -> dict[str, Any]:
+        host, port = self._transport.peer
+        return {
+            "controller": f"{host}:{port}",
+            "fri_version": self.cfg.fri_version,
+            "framing": self._framing.value if self._framing else None,
+            "send_period_ms": self._send_period_s() * 1e3,
+            "receive_multiplier": self._session.receive_multiplier,
+            "received": self._session.received,
+            "answered": self._session.answered,
+            "commands": self._commands,
+            "dropped": {"foreign": self._transport.foreign, "stale": self._session.stale,
+                        **dict(self._dropped)},
+            "superseded": self._superseded,
+            "transitions": list(self._transitions),
+            "answer_latency_us": self._latency.summary_us(),
+            "late_answers": self._latency.count_above(self._send_period_s()),
+            "ended": self._ended,
+        }
+
+    @property
+    def latency(self) -> LatencyHistogram:
+        """Datagram in -> command out [s] of every COMMANDING_ACTIVE answer."""
+        return self._latency
+
+    # -- receiving ----------------------------------------------------------------------------
+    def _decode(self, datagram: bytes) -> Monitoring | None:
+        framing = self._framing or sniff_framing(datagram)
+        try:
+            msg = decode_monitoring(datagram, framing)
+        except FriDecodeError as err:
+            self._dropped[err.kind] += 1
+            self._last_decode_error = str(err)
+            return None
+        if self._framing is None:
+            self._framing = framing
+        return msg
+
+    def _poll(self, timeout_s: float) -> tuple[Reaction, float] | None:
+        """The next valid, non-stale message within ``timeout_s`` [s], observed; or None."""
+        deadline = time.perf_counter() + timeout_s
+        while True:
+            got = self._transport.receive(max(0.0, deadline - time.perf_counter()))
+            if got is None:
+                return None
+            datagram, arrived = got
+            msg = self._decode(datagram)
+            if msg is None:
+                continue
+            reaction = self._session.receive(msg)
+            if reaction.stale:
+                continue
+            self._observe(reaction)
+            return reaction, arrived
+
+    def _receive(self, timeout_s: float) -> tuple[Reaction, float]:
+        got = self._poll(timeout_s)
+        if got is None:
+            raise self._fail(self._silence(timeout_s))
+        return got
+
+    def _drain(self, reaction: Reaction, arrived: float) -> tuple[Reaction, float]:
+        """Newer messages already queued that want a command supersede ``reaction``."""
+        while (got := self._poll(0.0)) is not None:
+            if got[0].wants_command:
+                self._superseded += 1
+                reaction, arrived = got
+        return reaction, arrived
+
+    def _observe(self, reaction: Reaction) -> None:
+        """Record the message; stop on a state, quality, safety or mode the driver cannot run."""
+        msg = reaction.message
+        state = reaction.state
+        self._last_msg = msg
+        if self._seq0 is None:
+            self._seq0 = msg.sequence
+        if reaction.changed and len(self._transitions) < _MAX_TRANSITIONS:
+            self._transitions.append(f"{reaction.previous.name}->{state.name}")
+        if self._active and state is not SessionState.COMMANDING_ACTIVE:
+            raise self._fail(f"controller left COMMANDING_ACTIVE for {state.name} (quality "
+                             f"{msg.quality.name}): the overlay has ended")
+        if reaction.previous.commanding and not state.commanding:
+            raise self._fail(f"controller ended the overlay before commanding began (now "
+                             f"{state.name}, quality {msg.quality.name})")
+        if not state.commanding:
+            return
+        if reaction.refusal is not None:
+            if reaction.due:
+                self._send(self._session.answer(reaction))  # the header only
+            raise self._fail(reaction.refusal)
+        if msg.quality < Quality.GOOD:
+            raise self._fail(f"FRI connection quality {msg.quality.name} is below GOOD in "
+                             f"{state.name}")
+        if msg.safety_state not in (None, SafetyState.NORMAL_OPERATION):
+            raise self._fail(f"controller reports {msg.safety_state.name} in {state.name}")
+        if state is SessionState.COMMANDING_WAIT and msg.ipo is not None:
+            self._last_command = msg.ipo.q_ipo
+
+    def _silence(self, timeout_s: float) -> str:
+        host, port = self._transport.peer
+        text = f"no FRI datagram from {host}:{port} for {timeout_s:g} s"
+        if self._session.received == 0:
+            local = self._transport.address[1]
+            text += (f" (is the Sunrise application running and sending to this computer's "
+                     f"port {local}?)")
+        else:
+            text += f" (controller was in {self._session.state.name})"
+        if self._transport.foreign:
+            fh, fp = self._transport.last_foreign or ("?", 0)
+            text += (f"; ignored {self._transport.foreign} datagram(s) from other senders, last "
+                     f"{fh}:{fp}: check controller_host and controller_port")
+        bad = sum(self._dropped.values())
+        if bad:
+            text += (f"; {bad} datagram(s) could not be decoded, last: "
+                     f"{self._last_decode_error} (check fri_version)")
+        return text
+
+    # -- answering ----------------------------------------------------------------------------
+    def _send(self, cmd: Command) -> float:
+        return self._transport.send(encode_command(cmd, self._framing or Framing.RAW))
+
+    def _answer_pending(self, q: Array | None) -> None:
+        assert self._pending is not None
+        reaction, arrived = self._pending
+        self._pending = None
+        target = q if q is not None else self._last_command
+        sent = self._send(self._session.answer(reaction, target))
+        self._latency.add(sent - arrived)
+        self._commands += 1
+        self._last_command = target
+
+    def _check(self, q: Array) -> str | None:
+        """Why ``q`` [rad] must not be sent, or None: shape, joint ranges, joint speeds."""
+        if q.shape != (7,) or not np.all(np.isfinite(q)):
+            return f"joint command must be 7 finite values [rad], got {np.asarray(q).tolist()}"
+        outside = np.flatnonzero((q < self._q_min) | (q > self._q_max))
+        if outside.size:
+            i = int(outside[0])
+            return (f"joint command {JOINT_NAMES[i]} = {np.degrees(q[i]):.2f} deg is outside "
+                    f"[{np.degrees(self._q_min[i]):.1f}, {np.degrees(self._q_max[i]):.1f}] deg "
+                    f"(joint range less {self.cfg.joint_limit_margin_deg:g} deg)")
+        if self._last_command is not None:
+            dt = self._command_period_s()
+            speed = np.abs(q - self._last_command) / dt
+            fast = np.flatnonzero(speed > self._qdot_max)
+            if fast.size:
+                i = int(fast[0])
+                return (f"joint command {JOINT_NAMES[i]} moves "
+                        f"{np.degrees(abs(q[i] - self._last_command[i])):.3f} deg in "
+                        f"{dt * 1e3:g} ms: {np.degrees(speed[i]):.0f} deg/s > "
+                        f"{np.degrees(self._qdot_max[i]):.0f} deg/s")
+        return None
+
+    def _fail(self, reason: str) -> DriverError:
+        """Stop commanding for good; the error to raise."""
+        self._ended = reason
+        self._pending = None
+        log.warning("iiwa: %s", reason)
+        return DriverError(reason)
+
+    # -- state --------------------------------------------------------------------------------
+    def _send_period_s(self) -> float:
+        msg = self._last_msg
+        if msg is not None and msg.send_period_ms:
+            return msg.send_period_ms * 1e-3
+        return self.context.period
+
+    def _command_period_s(self) -> float:
+        return self._send_period_s() * self._session.receive_multiplier
+
+    def _make_state(self, msg: Monitoring) -> RobotState:
+        if msg.timestamp is not None:
+            if self._stamp0 is None:
+                self._stamp0 = msg.timestamp
+            t = (msg.timestamp[0] - self._stamp0[0]) + 1e-9 * (msg.timestamp[1] - self._stamp0[1])
+        else:
+            t = ((msg.sequence - (self._seq0 or 0)) % (1 << 32)) * self._send_period_s()
+        sign = float(self.cfg.torque_sign)
+        zeros = np.zeros(7)
+        q_ipo = msg.ipo.q_ipo if msg.ipo is not None else None
+        return RobotState(
+            time=t,
+            q=msg.q_measured.copy() if msg.q_measured is not None else zeros,
+            tau_measured=sign * (msg.tau_measured if msg.tau_measured is not None else zeros),
+            tau_external=sign * (msg.tau_external if msg.tau_external is not None else zeros),
+            q_commanded=None if q_ipo is None else q_ipo.copy(),
+        )

@@ -1,0 +1,205 @@
+"""The FRI client's session: what to answer to each monitoring message. Pure: no socket, no clock.
+
+The controller leads: each monitoring message carries the session state (IDLE,
+MONITORING_WAIT, MONITORING_READY, COMMANDING_WAIT, COMMANDING_ACTIVE) and the client mirrors
+it. :meth:`ClientSession.receive` takes one decoded message and returns a :class:`Reaction`;
+:meth:`ClientSession.answer` builds the command for a reaction that is due an answer:
+
+- IDLE: nothing is sent.
+- MONITORING_WAIT / MONITORING_READY: the header (a 1.x controller's
+  ``commandedJointPosition`` is echoed, as 1.x clients do).
+- COMMANDING_WAIT: ``jointPosition`` = ``ipoData.jointPosition`` (the echo the controller
+  synchronises on).
+- COMMANDING_ACTIVE: ``jointPosition`` = the client's absolute joint targets [rad].
+
+Receive multiplier N (``connectionInfo.receiveMultiplier``, 0 behaves as 1): the first message
+and then every N-th is answered. Sequence counters: the command's ``sequenceCounter`` is the
+client's own, from 0, +1 per command; its ``reflectedSequenceCounter`` is the answered
+message's ``sequenceCounter``. A message that is not newer than the last one (a duplicate, or
+reordered by the network) is stale and not answered.
+
+Only the POSITION client command mode with a joint overlay in POSITION_CONTROLMODE is commanded.
+In any other mode the session *refuses*: it answers with the header only (never a joint
+position) and :attr:`Reaction.refusal` says why, in one line.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .messages import (
+    Array,
+    ClientCommandMode,
+    Command,
+    ControlMode,
+    Monitoring,
+    OverlayType,
+    SessionState,
+)
+
+__all__ = ["ClientSession", "Reaction", "refusal_for"]
+
+_U32 = 1 << 32
+#: A message at most this many counts behind the newest one is stale; further behind, the
+#: controller has restarted its counter and the message is taken as new.
+STALE_WINDOW = 1024
+
+
+def _newer(seq: int, last: int) -> bool:
+    """True if ``seq`` follows ``last`` in uint32 sequence arithmetic."""
+    return 0 < (seq - last) % _U32 < _U32 // 2
+
+
+def refusal_for(msg: Monitoring, command_period_s: float | None = None) -> str | None:
+    """Why the client must not command during the overlay ``msg`` reports, or None.
+
+    Accepted: ipoData present with a joint position, client command mode POSITION, a joint
+    overlay (or none reported), robot control mode POSITION_CONTROLMODE, and, if
+    ``command_period_s`` [s] is given and the controller reports its send period, a command
+    period (send period x receive multiplier) equal to it within 1 %.
+    """
+    ipo = msg.ipo
+    where = msg.session_state.name
+    if ipo is None or ipo.q_ipo is None:
+        return f"controller sent no ipoData.jointPosition in {where}; cannot synchronise"
+    mode = ipo.client_command_mode
+    if mode is not ClientCommandMode.POSITION:
+        name = "none reported" if mode is None else mode.name
+        return (f"controller runs the overlay in client command mode {name}; this client sends "
+                "joint positions only: start the FRI overlay with ClientCommandMode.POSITION")
+    if ipo.overlay_type is not None and ipo.overlay_type is not OverlayType.JOINT:
+        return (f"controller runs a {ipo.overlay_type.name} overlay; this client needs a JOINT "
+                "overlay (FRIJointOverlay)")
+    if msg.control_mode is not ControlMode.POSITION_CONTROLMODE:
+        name = "none reported" if msg.control_mode is None else msg.control_mode.name
+        return (f"robot control mode is {name}; this client commands only in "
+                "POSITION_CONTROLMODE (a positionHold with a PositionControlMode)")
+    if command_period_s is not None and msg.send_period_ms:
+        n = max(1, msg.receive_multiplier or 1)
+        period_s = msg.send_period_ms * n * 1e-3
+        if abs(period_s - command_period_s) > 0.01 * command_period_s:
+            return (f"controller command period {period_s * 1e3:g} ms (send period "
+                    f"{msg.send_period_ms} ms x receive multiplier {n}) differs from the control "
+                    f"period {command_period_s * 1e3:g} ms: set the control rate to "
+                    f"{1.0 / period_s:g} Hz (--rate) or change the Sunrise application")
+    return None
+
+
+@dataclass(frozen=True, eq=False)
+class Reaction:
+    """What one monitoring message means for the client.
+
+    Attributes:
+        message: the message.
+        previous: the session state before it.
+        state: the session state it reports.
+        due: it is due an answer (receive multiplier; never for stale or IDLE messages).
+        stale: not newer than the last message (duplicate or reordered): ignored.
+        refusal: why the client does not command this overlay (one line), or None.
+    """
+
+    message: Monitoring
+    previous: SessionState
+    state: SessionState
+    due: bool
+    stale: bool = False
+    refusal: str | None = None
+
+    @property
+    def changed(self) -> bool:
+        return self.state is not self.previous
+
+    @property
+    def wants_command(self) -> bool:
+        """The controller applies the client's joint targets in the answer to this message."""
+        return self.due and self.state is SessionState.COMMANDING_ACTIVE and self.refusal is None
+
+
+class ClientSession:
+    """The client side of one FRI connection (any number of overlays).
+
+    Args:
+        command_period_s: the client's control period [s]; an overlay whose command period
+            differs is refused (None: not checked).
+
+    Attributes:
+        state: the session state of the last accepted message.
+        sequence: the counter the next command will carry.
+        received: messages accepted (not stale).
+        answered: commands built.
+        refusal: the current overlay's refusal, or None (cleared when the overlay ends).
+    """
+
+    def __init__(self, command_period_s: float | None = None) -> None:
+        self.command_period_s = command_period_s
+        self.state = SessionState.IDLE
+        self.sequence = 0
+        self.received = 0
+        self.answered = 0
+        self.stale = 0
+        self.refusal: str | None = None
+        self._last_sequence: int | None = None
+        self._multiplier = 1
+        self._count = 0
+
+    @property
+    def receive_multiplier(self) -> int:
+        return self._multiplier
+
+    def receive(self, msg: Monitoring) -> Reaction:
+        """Take one decoded monitoring message; says whether and how to answer it."""
+        previous = self.state
+        last = self._last_sequence
+        if last is not None and not _newer(msg.sequence, last) and (
+                (last - msg.sequence) % _U32 < STALE_WINDOW):
+            self.stale += 1
+            return Reaction(msg, previous, previous, due=False, stale=True, refusal=self.refusal)
+        self._last_sequence = msg.sequence
+        self.received += 1
+        state = msg.session_state
+        self.state = state
+        if not state.commanding:
+            self.refusal = None
+        elif self.refusal is None:
+            self.refusal = refusal_for(msg, self.command_period_s)
+        multiplier = max(1, msg.receive_multiplier or 1)
+        if multiplier != self._multiplier:
+            self._multiplier = multiplier
+            self._count = 0
+        due = self._count % multiplier == 0
+        self._count += 1
+        if state is SessionState.IDLE:
+            due = False
+        return Reaction(msg, previous, state, due=due, refusal=self.refusal)
+
+    def answer(self, reaction: Reaction, q: Array | None = None) -> Command:
+        """The command answering ``reaction``'s message.
+
+        Args:
+            reaction: a due reaction from :meth:`receive`.
+            q: joint position targets [rad]; required when ``reaction.wants_command``,
+                ignored otherwise (COMMANDING_WAIT always echoes the ipo position).
+
+        Raises:
+            ValueError: the reaction is not due, or joint targets are missing.
+        """
+        if not reaction.due:
+            raise ValueError("this monitoring message is not due an answer")
+        msg = reaction.message
+        target: Array | None = None
+        if reaction.refusal is not None and reaction.state.commanding:
+            target = None
+        elif reaction.state is SessionState.COMMANDING_ACTIVE:
+            if q is None:
+                raise ValueError("COMMANDING_ACTIVE needs joint position targets")
+            target = q
+        elif reaction.state is SessionState.COMMANDING_WAIT:
+            assert msg.ipo is not None  # refusal_for() guarantees it
+            target = msg.ipo.q_ipo
+        else:
+            target = msg.q_commanded  # 1.x echo in the monitoring states; None in 2.x
+        cmd = Command(sequence=self.sequence, reflected_sequence=msg.sequence, q=target,
+                      has_command_data=target is not None)
+        self.sequence = (self.sequence + 1) % _U32
+        self.answered += 1
+        return cmd

@@ -1,0 +1,332 @@
+"""A simulated Net F/T sensor: RDT over UDP and ``netftapi2.xml`` over HTTP, on loopback.
+
+It behaves as the spec's faithful simulated sensor (docs/netft.md, "The simulated sensor"):
+requests that are not 8 bytes with header 0x1234 are ignored; 0x0002 remembers the sender,
+restarts rdt_sequence at 1 and streams (N records if sample_count = N); 0x0003 packs
+``buffer_size`` records per datagram; 0x0000 stops; 0x0042 zeroes the current reading and
+answers nothing; a start request from another address takes the stream over. HTTP serves
+``/netftapi2.xml`` with the configured counts per unit and units, and ``/comm.cgi?comrdtrate=N``
+sets the rate (``302 Found``). Faults: :class:`hg_netft.faults.SimFaults`.
+
+Two clocks:
+
+- wall clock (``lockstep=False``, what `hg netft-sim` runs): a thread sends ``rate_hz``
+  records per second of the reading last given to :meth:`SimulatedSensor.feed`;
+- lockstep (``lockstep=True``, the embedded sensor of the `netft` source on the simulation):
+  every :meth:`SimulatedSensor.feed` is one sample and sends its record at once, so the
+  simulation's flange wrench of a control tick reaches the client's socket within that tick
+  whatever the simulation's speed relative to the wall clock.
+
+The reading is given in N and N·m and sent in counts of the configured units, with white noise.
+"""
+
+from __future__ import annotations
+
+import logging
+import select
+import socket
+import threading
+import time
+import urllib.parse
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from typing import Any
+
+import numpy as np
+from pydantic import Field
+
+from hg_netft.calibration import ForceUnit, Scale, TorqueUnit, netftapi2_xml
+from hg_netft.codec import (
+    INT32_MAX,
+    INT32_MIN,
+    Command,
+    Record,
+    Request,
+    Status,
+    decode_request,
+    encode_record,
+    encode_request,
+)
+from hg_netft.faults import DatagramFaults, SimFaults
+from hgcli.config import Strict
+from hgcli.core.spatial import Wrench
+
+log = logging.getLogger(__name__)
+
+_POLL_S = 0.05  # how often the server threads look at their stop flag [s]
+
+
+class SimSensorConfig(Strict):
+    """The simulated sensor's configuration (what its ``netftapi2.xml`` says, and its faults)."""
+
+    counts_per_force: float = Field(1_000_000.0, gt=0.0, description="cfgcpf")
+    counts_per_torque: float = Field(1_000_000.0, gt=0.0, description="cfgcpt")
+    force_units: ForceUnit = Field("N", description="scfgfu")
+    torque_units: TorqueUnit = Field("N-m", description="scfgtu")
+    rate_hz: float = Field(1000.0, ge=1.0, le=7000.0, description="comrdtrate (wall clock)")
+    buffer_size: int = Field(1, ge=1, le=40, description="comrdtbsiz: records per buffered "
+                                                         "datagram")
+    force_noise: float = Field(0.05, ge=0.0, description="white noise std per sample [N]")
+    torque_noise: float = Field(0.002, ge=0.0, description="white noise std per sample [N·m]")
+    faults: SimFaults = SimFaults()
+
+    def scale(self) -> Scale:
+        return Scale(self.counts_per_force, self.counts_per_torque, self.force_units,
+                     self.torque_units, "simulated sensor")
+
+
+class SimulatedSensor:
+    """The simulated sensor; ``with SimulatedSensor(cfg) as sensor:`` binds and serves.
+
+    Args:
+        config: counts per unit, units, rate, noise and faults.
+        host: the address to bind (loopback).
+        port: the RDT port; 0 picks a free one (tests).
+        http_port: the HTTP port; 0 picks a free one.
+        lockstep: one record per :meth:`feed` instead of a wall-clock stream.
+        seed: of the noise and the faults.
+    """
+
+    def __init__(self, config: SimSensorConfig, host: str = "127.0.0.1", port: int = 0,
+                 http_port: int = 0, lockstep: bool = False, seed: int = 0) -> None:
+        self.config = config
+        self.scale = config.scale()
+        self.host = host
+        self.lockstep = lockstep
+        self.rate_hz = config.rate_hz
+        self._per_count = self.scale.per_count()
+        self._sigma = np.repeat([config.force_noise, config.torque_noise], 3)
+        self._noise = np.random.default_rng(seed)
+        self._faults = DatagramFaults(config.faults, seed + 1)
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._threads: list[threading.Thread] = []
+        self._reading = np.zeros(6)
+        self._bias_counts = np.zeros(6, dtype=np.int64)
+        self._last_counts = (0, 0, 0, 0, 0, 0)
+        self._owner: tuple[str, int] | None = None
+        self._streaming = False
+        self._buffered = False
+        self._remaining: int | None = None
+        self._pending: list[bytes] = []
+        self._rdt = 0
+        self._ft = 0
+        self._thief: socket.socket | None = None
+        self.requests: list[tuple[Request, tuple[str, int]]] = []
+        self.ignored_requests = 0
+        self.sent_datagrams = 0
+        self.http_requests = 0
+        self._udp = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self._udp.bind((host, port))
+        self._http = ThreadingHTTPServer((host, http_port), _handler(self))
+        self._http.daemon_threads = True
+
+    # -- life cycle ---------------------------------------------------------------------------
+    @property
+    def address(self) -> tuple[str, int]:
+        """(host, RDT port)."""
+        return self._udp.getsockname()[:2]  # type: ignore[no-any-return]
+
+    @property
+    def http_port(self) -> int:
+        return int(self._http.server_address[1])
+
+    def start(self) -> SimulatedSensor:
+        targets = [self._serve_requests, self._http_serve]
+        if not self.lockstep:
+            targets.append(self._stream_on_clock)
+        for target in targets:
+            t = threading.Thread(target=target, name=f"netft-sim-{target.__name__}", daemon=True)
+            t.start()
+            self._threads.append(t)
+        return self
+
+    def close(self) -> None:
+        self._stop.set()
+        self._http.shutdown()
+        for t in self._threads:
+            t.join(timeout=2.0)
+        self._http.server_close()
+        self._udp.close()
+        if self._thief is not None:
+            self._thief.close()
+
+    def __enter__(self) -> SimulatedSensor:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # -- the reading --------------------------------------------------------------------------
+    def feed(self, wrench: Wrench) -> None:
+        """The wrench the sensor now feels [N, N·m], in its frame; in lockstep, one sample."""
+        with self._lock:
+            self._reading = wrench.as_array().astype(float)
+            if self.lockstep and self._streaming:
+                self._produce()
+
+    def xml(self) -> str:
+        return netftapi2_xml(self.scale, self.rate_hz, self.config.buffer_size)
+
+    @property
+    def owner(self) -> tuple[str, int] | None:
+        """The address the stream goes to."""
+        return self._owner
+
+    @property
+    def streaming(self) -> bool:
+        return self._streaming
+
+    def status(self) -> dict[str, Any]:
+        return {"address": f"{self.address[0]}:{self.address[1]}", "http_port": self.http_port,
+                "owner": self._owner, "streaming": self._streaming, "records": self._rdt,
+                "sent_datagrams": self.sent_datagrams, "requests": len(self.requests),
+                "ignored_requests": self.ignored_requests, "http_requests": self.http_requests,
+                "injected": dict(self._faults.injected)}
+
+    # -- requests -----------------------------------------------------------------------------
+    def _serve_requests(self) -> None:
+        while not self._stop.is_set():
+            try:
+                ready, _, _ = select.select([self._udp], [], [], _POLL_S)
+                if not ready:
+                    continue
+                data, addr = self._udp.recvfrom(2048)
+            except OSError:
+                return  # closed
+            self.handle(data, (addr[0], addr[1]))
+
+    def handle(self, data: bytes, addr: tuple[str, int]) -> None:
+        """Act on one datagram received from ``addr``."""
+        request = decode_request(data)
+        if request is None:
+            self.ignored_requests += 1
+            return
+        self.requests.append((request, addr))
+        with self._lock:
+            if request.command in (Command.START_REALTIME, Command.START_BUFFERED,
+                                   Command.START_MULTI_UNIT):
+                if self._owner is not None and self._owner != addr:
+                    log.info("stream taken over by %s:%d", *addr)
+                self._owner = addr
+                self._rdt = 0
+                self._pending = []
+                self._buffered = request.command == Command.START_BUFFERED
+                self._remaining = request.sample_count or None
+                self._streaming = True
+            elif request.command == Command.STOP:
+                self._streaming = False
+            elif request.command == Command.SOFTWARE_BIAS:
+                self._bias_counts = self._raw_counts(self._reading)
+            # Other commands (threshold latch, OnRobot filter settings) change nothing here.
+
+    # -- streaming ----------------------------------------------------------------------------
+    def _stream_on_clock(self) -> None:
+        t0 = time.perf_counter()
+        produced = 0
+        while not self._stop.is_set():
+            period = 1.0 / self.rate_hz
+            due = int((time.perf_counter() - t0) / period)
+            if due - produced > 10:  # far behind (a loaded machine): skip, do not burst
+                produced = due - 1
+            while produced < due:
+                produced += 1
+                with self._lock:
+                    if self._streaming:
+                        self._produce()
+            time.sleep(min(period, 0.001))
+
+    def _raw_counts(self, reading: np.ndarray) -> np.ndarray:
+        return np.rint(reading / self._per_count).astype(np.int64)
+
+    def _produce(self) -> None:
+        """One sample: its record, sent now or packed (lock held)."""
+        faults = self.config.faults
+        self._rdt += 1
+        n = self._rdt
+        status = 0
+        if faults.stall_after is not None and n > faults.stall_after:
+            counts = self._last_counts  # the device stopped sampling: same sample, same number
+        else:
+            self._ft += 1
+            if faults.rewind_after is not None and n == faults.rewind_after + 1:
+                self._ft = 1
+            sample = self._reading + self._noise.normal(0.0, 1.0, 6) * self._sigma
+            raw = self._raw_counts(sample) - self._bias_counts
+            if np.any(raw > INT32_MAX) or np.any(raw < INT32_MIN):
+                status |= Status.ERROR | Status.SATURATION
+            counts = tuple(int(c) for c in np.clip(raw, INT32_MIN, INT32_MAX))
+            self._last_counts = counts  # type: ignore[assignment]
+        if n > faults.status_after:
+            status |= faults.status
+        record = Record(n, self._ft, status, counts)  # type: ignore[arg-type]
+        if self._remaining is not None:
+            self._remaining -= 1
+            if self._remaining <= 0:
+                self._streaming = False
+        if faults.steal_after is not None and n == faults.steal_after + 1:
+            self._steal()
+        if faults.stop_after is not None and n > faults.stop_after:
+            return
+        self._pending.append(encode_record(record))
+        if self._buffered and len(self._pending) < self.config.buffer_size and self._streaming:
+            return
+        datagram = b"".join(self._pending)
+        self._pending = []
+        for d in self._faults.apply(datagram):
+            self._send(d)
+
+    def _send(self, datagram: bytes) -> None:
+        if self._owner is None:
+            return
+        try:
+            self._udp.sendto(datagram, self._owner)
+            self.sent_datagrams += 1
+        except OSError as err:
+            log.debug("send to %s failed: %s", self._owner, err)
+
+    def _steal(self) -> None:
+        """A second client on the same host asks for the stream (from its own address)."""
+        self._thief = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self._thief.bind((self.host, 0))
+        self._thief.sendto(encode_request(Request(Command.START_REALTIME)), self.address)
+
+    # -- HTTP ---------------------------------------------------------------------------------
+    def _http_serve(self) -> None:
+        self._http.serve_forever(poll_interval=_POLL_S)
+
+
+def _handler(sensor: SimulatedSensor) -> type[BaseHTTPRequestHandler]:
+    class Handler(BaseHTTPRequestHandler):
+        def do_GET(self) -> None:  # noqa: N802 - the http.server API
+            sensor.http_requests += 1
+            error = sensor.config.faults.http_error
+            if error is not None:
+                self.send_error(error)
+                return
+            url = urllib.parse.urlsplit(self.path)
+            if url.path == "/netftapi2.xml":
+                body = sensor.xml().encode("utf-8")
+                self.send_response(200)
+                self.send_header("Content-Type", "text/xml")
+                self.send_header("Content-Length", str(len(body)))
+                self.end_headers()
+                self.wfile.write(body)
+            elif url.path == "/comm.cgi":
+                query = urllib.parse.parse_qs(url.query)
+                try:
+                    rate = float(query["comrdtrate"][0])
+                except (KeyError, ValueError):
+                    self.send_error(400, "comrdtrate=N expected")
+                    return
+                sensor.rate_hz = min(max(rate, 1.0), 7000.0)
+                self.send_response(302)
+                self.send_header("Location", "/")
+                self.send_header("Content-Length", "0")
+                self.end_headers()
+            else:
+                self.send_error(404)
+
+        def log_message(self, format: str, *args: Any) -> None:  # noqa: A002
+            log.debug("http: " + format, *args)
+
+    return Handler

@@ -1,0 +1,338 @@
+"""The `netft` wrench source: an ATI Net F/T (Axia, Schunk FTN, OnRobot HEX) over RDT/UDP.
+
+Life cycle: the connection is made in :meth:`NetFTSource.bind` (when the robot is known, so
+that the embedded simulated sensor can be fed from it): the scale from ``netftapi2.xml`` over
+HTTP (or ``[scale]`` in the config), a UDP socket, a start request (0x0002), the first record
+within ``timeout``; then a hardware bias only if ``hardware_bias = true``. Each :meth:`read`
+drains the socket and uses the newest record; a tick without a new record reuses the last one
+(``fresh = False``) up to ``max_missed_ticks`` ticks in a row, and the next one raises
+:class:`StreamStoppedError`: the loop holds the robot and ends the run with the reason. Closing
+sends a stop request (0x0000).
+
+Frames: the sensor reports the wrench the tool exerts on it, in its own measurement frame,
+moment about that frame's origin, which is what hgcli's wrench sources deliver. The tool
+config's ``[sensor]`` pose is that frame in the flange frame: the reading is delivered as it
+is, and the sensor-to-flange offset and rotation enter through the kinematics
+(``R_base_sensor``, ``p_base_sensor``) before the gravity compensation of eq. (1)-(6). A tool
+transform configured in the sensor itself moves its reporting frame: the tool config must then
+give that frame. See docs/netft.md.
+"""
+
+from __future__ import annotations
+
+import ipaddress
+import logging
+import time
+from typing import Any, Literal
+
+import numpy as np
+from pydantic import Field
+
+from hg_netft.calibration import ForceUnit, Scale, TorqueUnit
+from hg_netft.codec import Command, Record, Request, Status
+from hg_netft.http import fetch_scale
+from hg_netft.sim import SimSensorConfig, SimulatedSensor
+from hg_netft.stream import StreamTracker
+from hg_netft.tare import tare_restoring_wrench
+from hg_netft.transport import RdtSocket, resolve
+from hgcli.config import Strict
+from hgcli.core.snapshot import KinematicsSnapshot
+from hgcli.core.spatial import Wrench
+from hgcli.errors import HgError, WrenchSourceError
+from hgcli.plugin_api import PluginContext, RobotDriver, RobotState, WrenchSample, WrenchSource
+from hgcli.session import tool_parameters
+
+log = logging.getLogger(__name__)
+
+
+class ScaleOverride(Strict):
+    """Counts per unit and units given in the config, for when the sensor's HTTP is blocked."""
+
+    counts_per_force: float = Field(gt=0.0, description="cfgcpf: counts per force unit")
+    counts_per_torque: float = Field(gt=0.0, description="cfgcpt: counts per torque unit")
+    force_units: ForceUnit = Field(description="scfgfu, e.g. N, lbf, kN")
+    torque_units: TorqueUnit = Field(description="scfgtu, e.g. N-m, N-mm, lbf-in")
+
+    def scale(self) -> Scale:
+        return Scale(self.counts_per_force, self.counts_per_torque, self.force_units,
+                     self.torque_units, "config [scale]")
+
+
+class NetFTConfig(Strict):
+    """Options of the `netft` wrench source (``--wrench-config FILE``, docs/netft.md)."""
+
+    host: str = Field("192.168.1.1", description="the sensor's address (ATI's factory default)")
+    port: int = Field(49152, ge=1, le=65535, description="RDT (UDP) port")
+    http_port: int = Field(80, ge=1, le=65535, description="HTTP port of netftapi2.xml")
+    timeout: float = Field(1.0, gt=0.0, le=60.0,
+                           description="start-up: HTTP request and first record [s]")
+    receive_timeout: float = Field(0.0005, ge=0.0, le=0.1,
+                                   description="per tick: wait for a new record when none is "
+                                               "queued [s]")
+    max_missed_ticks: int = Field(1, ge=0, le=100,
+                                  description="ticks in a row that may reuse the last record; "
+                                              "one more ends the run")
+    hardware_bias: bool = Field(False, description="zero the sensor (0x0042) at start-up and "
+                                                   "compensate the tool weight hidden in it")
+    bias_settle: float = Field(0.1, ge=0.0, le=5.0,
+                               description="records discarded after the hardware bias [s]")
+    warning_bits: int = Field(Status.MONITOR_CONDITION, ge=0, lt=1 << 31,
+                              description="status bits that are warnings only (bit 31 aside)")
+    scale: ScaleOverride | None = Field(None, description="skip HTTP: counts per unit, units")
+    simulate: Literal["auto", "embedded", "off"] = Field(
+        "auto", description="embedded: serve a simulated sensor fed by the robot's flange "
+                            "sensor; auto: embedded when host is loopback and the robot has one")
+    sim: SimSensorConfig = Field(SimSensorConfig(), description="the embedded simulated sensor")
+
+
+class NoSensorError(WrenchSourceError):
+    """No record arrived after the start request."""
+
+
+class StreamStoppedError(WrenchSourceError):
+    """The stream stopped or stalled while running."""
+
+
+class LatencyLog:
+    """The last ``capacity`` latencies from a record's arrival to its use [ns]."""
+
+    def __init__(self, capacity: int = 1 << 16) -> None:
+        self._ns = np.zeros(capacity, dtype=np.int64)
+        self.count = 0
+
+    def add(self, ns: int) -> None:
+        self._ns[self.count % len(self._ns)] = ns
+        self.count += 1
+
+    def values_us(self) -> np.ndarray:
+        return self._ns[: min(self.count, len(self._ns))] / 1e3
+
+    def summary(self) -> dict[str, float]:
+        us = self.values_us()
+        if len(us) == 0:
+            return {}
+        return {"median_us": float(np.median(us)), "p99_us": float(np.percentile(us, 99)),
+                "max_us": float(us.max()), "samples": int(len(us))}
+
+
+class NetFTSource(WrenchSource):
+    """Reads an RDT sensor; delivers the wrench in the tool config's sensor frame [N, N·m]."""
+
+    Config = NetFTConfig
+
+    def __init__(self, config: NetFTConfig, context: PluginContext) -> None:  # type: ignore[override]
+        super().__init__(config, context)
+        self.cfg = config
+        self.tool = tool_parameters(context.tool)
+        self.tracker = StreamTracker(config.warning_bits, restart_is_fatal=config.hardware_bias)
+        self.latency = LatencyLog()
+        self.scale: Scale | None = None
+        self.sim: SimulatedSensor | None = None
+        self.embedded = False
+        self._sock: RdtSocket | None = None
+        self._last: Record | None = None
+        self._last_time = 0.0
+        self._offset: Wrench | None = None  # restores what a hardware bias hid
+        self._bias_pose_pending = False
+        self._missed = 0
+        self.missed_ticks = 0
+        self.max_missed_in_row = 0
+
+    # -- life cycle ---------------------------------------------------------------------------
+    def bind(self, robot: RobotDriver) -> None:
+        """Connect (see the module docstring); blocks up to ``timeout`` for the first record.
+
+        Raises:
+            SensorHttpError: the XML cannot be read and there is no ``[scale]``.
+            UnknownUnitError: a unit string the driver cannot convert.
+            NoSensorError: no record within ``timeout`` of the start request.
+        """
+        super().bind(robot)
+        if self._sock is not None:
+            return
+        host, port, http_port = self.cfg.host, self.cfg.port, self.cfg.http_port
+        self.embedded = self._embedded(robot)
+        if self.embedded:
+            self.sim = SimulatedSensor(self.cfg.sim, host=host, lockstep=True,
+                                       seed=self.context.seed + 2).start()
+            host, port = self.sim.address
+            http_port = self.sim.http_port
+        self.scale = (self.cfg.scale.scale() if self.cfg.scale is not None
+                      else fetch_scale(host, http_port, self.cfg.timeout))
+        self._sock = RdtSocket(host, port)
+        self._start_stream()
+        if self.cfg.hardware_bias:
+            self._hardware_bias()
+        log.info("netft: streaming from %s:%d (%s), scale from %s", host, port,
+                 "embedded simulated sensor" if self.sim else "sensor", self.scale.source)
+
+    def _close(self) -> None:
+        if self._sock is not None:
+            try:
+                self._sock.send(Request(Command.STOP))
+            except WrenchSourceError:
+                pass
+            self._sock.close()
+            self._sock = None
+        if self.sim is not None:
+            self.sim.close()
+            self.sim = None
+        if any(self.tracker.counters.as_dict()[k] for k in ("dropped", "stale", "truncated",
+                                                            "oversized", "ft_stalls")):
+            log.warning("netft stream faults: %s", self.tracker.counters.as_dict())
+
+    def _embedded(self, robot: RobotDriver) -> bool:
+        if self.cfg.simulate == "off":
+            return False
+        has_sensor = _has_flange_sensor(robot)
+        if self.cfg.simulate == "embedded":
+            if not has_sensor:
+                raise WrenchSourceError(f"simulate = 'embedded' needs a robot with a flange "
+                                        f"sensor to feed the simulated sensor; robot "
+                                        f"{robot.name!r} has none")
+            if not _is_loopback(self.cfg.host):
+                raise WrenchSourceError(f"simulate = 'embedded' serves the simulated sensor on "
+                                        f"loopback; host is {self.cfg.host!r} (use 127.0.0.1)")
+            return True
+        return has_sensor and _is_loopback(self.cfg.host)
+
+    # -- reading ------------------------------------------------------------------------------
+    def read(self, state: RobotState, kin: KinematicsSnapshot) -> WrenchSample:
+        if self._sock is None or self._last is None:
+            raise WrenchSourceError("the netft source is read before bind(robot) connected it")
+        if self._bias_pose_pending:
+            # The robot has not moved since the bias was taken in bind(): this is its pose.
+            self._offset = tare_restoring_wrench(kin.R_base_sensor, self.tool)
+            self._bias_pose_pending = False
+        self._pump()
+        got = self._receive(self.cfg.receive_timeout)
+        if got is None:
+            self._missed += 1
+            self.missed_ticks += 1
+            self.max_missed_in_row = max(self.max_missed_in_row, self._missed)
+            if self._missed > self.cfg.max_missed_ticks:
+                raise StreamStoppedError(self._why_stopped())
+            return WrenchSample(self._wrench(self._last), self._last_time, fresh=False)
+        self._missed = 0
+        record, arrival_ns = got
+        self._last, self._last_time = record, state.time
+        sample = WrenchSample(self._wrench(record), state.time)
+        self.latency.add(time.time_ns() - arrival_ns)
+        return sample
+
+    def _wrench(self, record: Record) -> Wrench:
+        assert self.scale is not None
+        w = self.scale.to_wrench(record.counts)
+        if self._offset is not None:
+            w = Wrench(w.force + self._offset.force, w.torque + self._offset.torque)
+        return w
+
+    def _pump(self) -> None:
+        """Embedded: the simulated sensor feels the simulation's flange wrench of this tick."""
+        if self.sim is not None:
+            self.sim.feed(self.robot.flange_wrench().wrench)
+
+    def _receive(self, wait: float) -> tuple[Record, int] | None:
+        """Drain the socket; the newest new record and its arrival [ns], waiting up to ``wait``
+        [s] for one if none is queued."""
+        assert self._sock is not None
+        deadline = time.perf_counter() + wait
+        while True:
+            newest = None
+            for arrival in self._sock.drain():
+                record = self.tracker.feed(arrival.data)
+                if record is not None:
+                    newest = (record, arrival.arrival_ns)
+            if newest is not None:
+                return newest
+            remaining = deadline - time.perf_counter()
+            if remaining <= 0 or not self._sock.wait(remaining):
+                return None
+
+    def _wait_for_record(self, what: str) -> tuple[Record, int]:
+        assert self._sock is not None
+        deadline = time.perf_counter() + self.cfg.timeout
+        while True:
+            self._pump()
+            got = self._receive(min(0.01, max(deadline - time.perf_counter(), 0.0)))
+            if got is not None:
+                return got
+            if time.perf_counter() >= deadline:
+                ip, port = self._sock.peer
+                raise NoSensorError(
+                    f"no RDT record from {ip}:{port} within {self.cfg.timeout:g} s of the "
+                    f"{what}: no sensor at that address, or it does not stream (check host, "
+                    f"port and that UDP {port} is not blocked)")
+
+    def _start_stream(self) -> None:
+        assert self._sock is not None
+        self.tracker.reset()
+        self._sock.send(Request(Command.START_REALTIME))
+        self._last, _ = self._wait_for_record("start request")
+        self._last_time = self.robot.last_state().time
+
+    def _hardware_bias(self) -> None:
+        """Zero the sensor now, then discard ``bias_settle`` s of records (pre-bias ones)."""
+        assert self._sock is not None
+        self._sock.send(Request(Command.SOFTWARE_BIAS))
+        end = time.perf_counter() + self.cfg.bias_settle
+        while time.perf_counter() < end:
+            self._pump()
+            self._receive(min(0.005, max(end - time.perf_counter(), 0.0)))
+        self._last, _ = self._wait_for_record("hardware bias")
+        self._bias_pose_pending = True
+
+    def _why_stopped(self) -> str:
+        assert self._sock is not None
+        ip, port = self._sock.peer
+        t = self.tracker
+        if t.stalled_run:
+            return (f"sensor at {ip}:{port} stalled: ft_sequence stuck at {t.last_ft} for "
+                    f"{t.stalled_run} records")
+        stale = f"; {t.counters.stale} stale records so far" if t.counters.stale else ""
+        return (f"no new RDT record from {ip}:{port} for {self._missed} control ticks after "
+                f"rdt_sequence {t.last_rdt}{stale}: the stream stopped (sensor stopped or "
+                "unpowered, network down, or another client took the stream: a start request "
+                "from another address takes it over)")
+
+    def status(self) -> dict[str, Any]:
+        scale = self.scale
+        peer = self._sock.peer if self._sock is not None else (self.cfg.host, self.cfg.port)
+        out: dict[str, Any] = {
+            "sensor": f"{peer[0]}:{peer[1]}",
+            "embedded_sim": self.embedded,
+            "scale": None if scale is None else {
+                "counts_per_force": scale.counts_per_force,
+                "counts_per_torque": scale.counts_per_torque,
+                "force_units": scale.force_units, "torque_units": scale.torque_units,
+                "source": scale.source},
+            "hardware_bias": self.cfg.hardware_bias,
+            **self.tracker.counters.as_dict(),
+            "foreign": self._sock.foreign if self._sock is not None else 0,
+            "missed_ticks": self.missed_ticks,
+            "max_missed_in_row": self.max_missed_in_row,
+            "latency_us": self.latency.summary(),
+            "kernel_timestamps": bool(self._sock and self._sock.kernel_timestamps),
+        }
+        if self.sim is not None:
+            out["sim"] = self.sim.status()
+        return out
+
+
+def _has_flange_sensor(robot: RobotDriver) -> bool:
+    try:
+        robot.flange_wrench()
+    except HgError:
+        return False
+    return True
+
+
+def _is_loopback(host: str) -> bool:
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        pass
+    try:
+        return ipaddress.ip_address(resolve(host, 0)[0]).is_loopback
+    except (WrenchSourceError, ValueError):
+        return False

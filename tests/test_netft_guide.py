@@ -1,0 +1,131 @@
+"""`--wrench netft` on the MuJoCo simulation: through real sockets, end to end."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import tomli_w
+
+from hgcli import session
+from hgcli.cli.main import main
+from hgcli.core import compensation
+from sim_runs import guide, max_abs_deviation_mm
+
+LOOPBACK = {"host": "127.0.0.1"}
+
+
+def test_stream_stop_during_guiding_holds_and_ends_the_run(tmp_path: Path) -> None:
+    summary, rec = guide(tmp_path, wrench="netft",
+                         wrench_options={**LOOPBACK, "sim": {"faults": {"stop_after": 1500}}})
+    assert not summary["ok"]
+    assert summary["reason"].startswith("wrench source: no new RDT record")
+    assert "after rdt_sequence 1500" in summary["reason"]
+    fresh = rec["wrench_fresh"]
+    assert fresh[-1] == 0.0 and np.all(fresh[:-1] == 1.0)  # one reused tick, then the hold
+    # Record 1 at start-up, 2 for the loop's initial state, 3..1500 one per tick, one reused.
+    assert len(rec) == 1499
+    w = summary["status"]["wrench"]
+    assert w["embedded_sim"] and w["records"] == 1500 and w["max_missed_in_row"] == 2
+
+
+def test_rotated_and_offset_sensor_frame_compensates_at_rest(tmp_path: Path) -> None:
+    # The sensor mounted 12 mm off the flange and turned 90 deg about z and 10 deg about x:
+    # the wrench is delivered in that frame, and the kinematics apply the transform before
+    # the gravity compensation, so a tool at rest reads no hand wrench.
+    tool = session.load_tool("default").model_dump(exclude_none=True)
+    tool["sensor"] = {"position": [0.0, 0.0, 0.012], "rpy_deg": [10.0, 0.0, 90.0]}
+    tool_file = tmp_path / "rotated.toml"
+    tool_file.write_text(tomli_w.dumps(tool))
+    summary, rec = guide(tmp_path, scenario=None, wrench="netft", tool=str(tool_file),
+                         duration=0.3, wrench_options={**LOOPBACK, "sim": {
+                             "force_noise": 0.0, "torque_noise": 0.0}})
+    assert summary["ok"], summary["reason"]
+    raw = rec.block("raw_", ["fx", "fy", "fz"])
+    hand = rec.block("hand_", ["fx", "fy", "fz", "tx", "ty", "tz"])
+    assert np.abs(hand[:, :3]).max() < 0.05 and np.abs(hand[:, 3:]).max() < 0.005
+    # The raw reading is the weight in the rotated frame: not along the sensor's z axis.
+    params = session.tool_parameters(session.load_tool(str(tool_file)))
+    kin = session.make_kinematics(session.load_tool(str(tool_file)))
+    q0 = rec.block("q_meas_", [str(i) for i in range(1, 8)])[0]
+    expected = compensation.tool_weight_in_sensor(kin.compute(q0).R_base_sensor, params)
+    np.testing.assert_allclose(raw[0], expected, atol=0.05)
+    assert np.abs(expected[:2]).max() > 1.0
+
+
+def test_guide_command_with_netft_on_the_simulation(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    cfg = tmp_path / "netft.toml"
+    cfg.write_text('host = "127.0.0.1"\n')
+    code = main(["guide", "--robot", "sim", "--wrench", "netft", "--wrench-config", str(cfg),
+                 "--operator", "none", "--duration", "0.2", "--out", str(tmp_path / "run")])
+    out = capsys.readouterr().out
+    assert code == 0, out
+    assert "duration 0.2 s reached" in out
+
+
+def _cli_error(tmp_path: Path, capsys, toml: str) -> str:  # type: ignore[no-untyped-def]
+    cfg = tmp_path / "netft.toml"
+    cfg.write_text(toml)
+    code = main(["guide", "--robot", "sim", "--wrench", "netft", "--wrench-config", str(cfg),
+                 "--operator", "none", "--duration", "0.2", "--out", str(tmp_path / "run")])
+    err = capsys.readouterr().err
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert code == 2 and len(lines) == 1 and "Traceback" not in err, err
+    return lines[0]
+
+
+def test_cli_no_sensor_at_the_address(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as silent:
+        silent.bind(("127.0.0.1", 0))
+        port = silent.getsockname()[1]
+        line = _cli_error(tmp_path, capsys, f'''host = "127.0.0.1"
+port = {port}
+simulate = "off"
+timeout = 0.2
+[scale]
+counts_per_force = 1e6
+counts_per_torque = 1e6
+force_units = "N"
+torque_units = "N-m"
+''')
+    assert line.startswith("hg: error: no RDT record from 127.0.0.1:")
+
+
+def test_cli_http_unreachable_without_override(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    import socket
+
+    with socket.socket() as closed:
+        closed.bind(("127.0.0.1", 0))
+        port = closed.getsockname()[1]
+        line = _cli_error(tmp_path, capsys, f'host = "127.0.0.1"\nsimulate = "off"\n'
+                                            f"http_port = {port}\n")
+    assert "cannot read the sensor's scale" in line and "[scale]" in line
+
+
+def test_cli_unknown_unit(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    line = _cli_error(tmp_path, capsys, '''host = "127.0.0.1"
+[scale]
+counts_per_force = 1e6
+counts_per_torque = 1e6
+force_units = "N"
+torque_units = "Nmm2"
+''')
+    assert "scale.torque_units" in line and "unknown torque unit 'Nmm2'" in line
+
+
+@pytest.mark.slow
+def test_paper_scenario_netft_as_precise_as_ft(tmp_path: Path) -> None:
+    ft_summary, ft_rec = guide(tmp_path / "ft", wrench="ft")
+    nf_summary, nf_rec = guide(tmp_path / "netft", wrench="netft", wrench_options=LOOPBACK)
+    assert ft_summary["ok"] and nf_summary["ok"], (ft_summary["reason"], nf_summary["reason"])
+    ft_dev, nf_dev = max_abs_deviation_mm(ft_rec), max_abs_deviation_mm(nf_rec)
+    for axis in (0, 2):  # x and z: off the guided y axis
+        assert nf_dev[axis] <= 0.09  # the paper's 0.09 mm
+        assert abs(nf_dev[axis] - ft_dev[axis]) <= 0.01, (ft_dev, nf_dev)
+    net = (nf_rec.tcp_position[-1] - nf_rec.tcp_position[0]) * 1e3
+    assert 245.0 <= net[1] <= 255.0
+    w = nf_summary["status"]["wrench"]
+    assert w["dropped"] == w["stale"] == w["missed_ticks"] == 0
