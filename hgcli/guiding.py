@@ -38,6 +38,9 @@ class GuideRequest:
     wrench_options: dict[str, Any] = field(default_factory=dict)
     seed: int = 0
     extra_sinks: list[loop.Sink] = field(default_factory=list)
+    waypoints: Path | None = None  # teach: the waypoints file (None: no teaching)
+    dwell: float | None = None  # teach: record after the tool rested this long [s]
+    keys: bool = False  # teach: Enter or space in the terminal records a pose
 
 
 def run_guide(req: GuideRequest) -> dict[str, Any]:
@@ -60,6 +63,14 @@ def run_guide(req: GuideRequest) -> dict[str, Any]:
     recording_path = req.out / "recording.csv"
     sink = RecordingSink(recording_path, meta)
     sinks: list[loop.Sink] = [sink, *req.extra_sinks]
+    teach = None
+    if req.waypoints is not None:
+        from hgcli.teach import KeyTrigger, TeachSink
+
+        teach = TeachSink(req.waypoints, name=f"taught in {req.out}", recording=recording_path,
+                          dwell=req.dwell, keys=KeyTrigger().start() if req.keys else None,
+                          mode=req.guide.mode)
+        sinks.append(teach)
 
     def should_stop(state: RobotState) -> str | None:
         if req.duration is not None and state.time >= req.duration:
@@ -79,6 +90,9 @@ def run_guide(req: GuideRequest) -> dict[str, Any]:
             s.close()
     summary = summarize_run(recording_path, outcome, req.guide.rate_hz, params)
     summary["status"] = status
+    if teach is not None:
+        summary["waypoints_file"] = str(req.waypoints)
+        summary["waypoints"] = teach.names
     (req.out / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n",
                                           encoding="utf-8")
     return summary

@@ -198,3 +198,22 @@ def test_hg_help_does_not_import_matplotlib() -> None:
         "assert 'hgcli.evaluate' not in sys.modules"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_torn_waypoint_file_warns_in_one_line(
+    tmp_path: Path, precise: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from hgcli.evaluate.nominal import Waypoint, waypoint_block, waypoints_header
+
+    f = tmp_path / "taught.toml"
+    blocks = [
+        waypoint_block(Waypoint(name=n, position=[0.5, y, 0.4], quaternion=[1.0, 0, 0, 0]))
+        for n, y in (("a", 0.0), ("b", 0.25), ("c", 0.3))
+    ]
+    f.write_text(waypoints_header() + "".join(blocks)[:-20])
+    assert main(["evaluate", "path-error", str(precise), "--nominal", str(f), "--json"]) == 0
+    captured = capsys.readouterr()
+    assert captured.err.strip().splitlines() == [
+        f"hg: warning: {f}: truncated waypoint file, last waypoint dropped"
+    ]
+    assert [w["name"] for w in json.loads(captured.out)["waypoints"]] == ["a", "b"]

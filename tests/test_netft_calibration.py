@@ -4,9 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given
-from hypothesis import strategies as st
-
 from hg_netft.calibration import (
     CalibrationXmlError,
     Scale,
@@ -17,6 +14,9 @@ from hg_netft.calibration import (
     torque_factor,
 )
 from hg_netft.source import NetFTConfig
+from hypothesis import given
+from hypothesis import strategies as st
+
 from hgcli.config import validate
 from hgcli.core.spatial import Wrench
 from hgcli.errors import ConfigError
@@ -70,8 +70,8 @@ def test_counts_become_newtons_and_newton_metres_with_the_sensor_scale() -> None
 
 
 @given(st.lists(st.floats(-200, 200), min_size=6, max_size=6),
-       st.sampled_from([(1e6, 1e6, "N", "N-m"), (1e3, 1e3, "kN", "N-mm"), (1e6, 1e6, "lbf", "lbf-in"),
-                        (2.5e5, 4e4, "kgf", "kgf-cm")]))
+       st.sampled_from([(1e6, 1e6, "N", "N-m"), (1e3, 1e3, "kN", "N-mm"),
+                        (1e6, 1e6, "lbf", "lbf-in"), (2.5e5, 4e4, "kgf", "kgf-cm")]))
 def test_counts_round_trip_within_one_count(values: list[float], cfg: tuple) -> None:
     scale = Scale(*cfg)
     w = Wrench.from_array(np.array(values))

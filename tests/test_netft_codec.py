@@ -5,9 +5,6 @@ from __future__ import annotations
 import struct
 
 import pytest
-from hypothesis import given
-from hypothesis import strategies as st
-
 from hg_netft.codec import (
     HEADER,
     RECORD_SIZE,
@@ -23,6 +20,8 @@ from hg_netft.codec import (
     is_newer,
     sequence_step,
 )
+from hypothesis import given
+from hypothesis import strategies as st
 
 u32 = st.integers(0, 2**32 - 1)
 i32 = st.integers(-(2**31), 2**31 - 1)
@@ -31,7 +30,8 @@ records = st.builds(Record, u32, u32, u32, st.tuples(i32, i32, i32, i32, i32, i3
 
 def test_start_request_bytes_are_big_endian() -> None:
     assert encode_request(Request(Command.START_REALTIME)) == b"\x12\x34\x00\x02\x00\x00\x00\x00"
-    assert encode_request(Request(Command.START_BUFFERED, 10)) == b"\x12\x34\x00\x03\x00\x00\x00\x0a"
+    assert encode_request(Request(Command.START_BUFFERED, 10)) \
+        == b"\x12\x34\x00\x03\x00\x00\x00\x0a"
     assert encode_request(Request(Command.SOFTWARE_BIAS)) == b"\x12\x34\x00\x42\x00\x00\x00\x00"
 
 

@@ -7,11 +7,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 import tomli_w
+from sim_runs import guide, max_abs_deviation_mm
 
 from hgcli import session
 from hgcli.cli.main import main
 from hgcli.core import compensation
-from sim_runs import guide, max_abs_deviation_mm
 
 LOOPBACK = {"host": "127.0.0.1"}
 
@@ -44,7 +44,7 @@ def test_rotated_and_offset_sensor_frame_compensates_at_rest(tmp_path: Path) -> 
     assert summary["ok"], summary["reason"]
     raw = rec.block("raw_", ["fx", "fy", "fz"])
     hand = rec.block("hand_", ["fx", "fy", "fz", "tx", "ty", "tz"])
-    assert np.abs(hand[:, :3]).max() < 0.05 and np.abs(hand[:, 3:]).max() < 0.005
+    assert np.abs(hand[:, :3]).max() < 0.01 and np.abs(hand[:, 3:]).max() < 0.001
     # The raw reading is the weight in the rotated frame: not along the sensor's z axis.
     params = session.tool_parameters(session.load_tool(str(tool_file)))
     kin = session.make_kinematics(session.load_tool(str(tool_file)))

@@ -9,11 +9,11 @@ from collections.abc import Iterator
 
 import numpy as np
 import pytest
-
 from hg_netft.calibration import parse_netftapi2
 from hg_netft.codec import Command, Record, Request, decode_datagram, encode_request
 from hg_netft.faults import SimFaults
 from hg_netft.sim import SimSensorConfig, SimulatedSensor
+
 from hgcli.core.spatial import Wrench
 
 QUIET = {"force_noise": 0.0, "torque_noise": 0.0}

@@ -12,13 +12,13 @@ from collections.abc import Iterator
 
 import numpy as np
 import pytest
-
 from hg_netft.calibration import Scale, UnknownUnitError, netftapi2_xml
 from hg_netft.codec import Command, Record, Status, encode_record
 from hg_netft.http import SensorHttpError
 from hg_netft.sim import SimSensorConfig, SimulatedSensor
 from hg_netft.source import NetFTSource, NoSensorError, StreamStoppedError
 from hg_netft.stream import SensorRestartedError, SensorStatusError
+
 from hgcli import loop, session
 from hgcli.config import ToolConfig
 from hgcli.core import compensation
@@ -110,7 +110,8 @@ def free_udp_port() -> socket.socket:
 @pytest.mark.parametrize("scale", [
     {"counts_per_force": 1e6, "counts_per_torque": 1e6, "force_units": "N", "torque_units": "N-m"},
     {"counts_per_force": 1e6, "counts_per_torque": 1e3, "force_units": "N", "torque_units": "N-mm"},
-    {"counts_per_force": 1e3, "counts_per_torque": 1e6, "force_units": "kN", "torque_units": "kN-m"},
+    {"counts_per_force": 1e3, "counts_per_torque": 1e6, "force_units": "kN",
+     "torque_units": "kN-m"},
     {"counts_per_force": 1e5, "counts_per_torque": 1e5, "force_units": "lbf",
      "torque_units": "lbf-in"},
     {"counts_per_force": 2.5e4, "counts_per_torque": 800.0, "force_units": "kgf",
@@ -311,7 +312,8 @@ def test_http_unreachable_without_override(ctx) -> None:  # type: ignore[no-unty
 
 
 def test_http_error_status_without_override(ctx, robot) -> None:  # type: ignore[no-untyped-def]
-    with pytest.raises(SensorHttpError) as info, embedded(ctx, robot, {"faults": {"http_error": 500}}):
+    with pytest.raises(SensorHttpError) as info, embedded(ctx, robot,
+                                                          {"faults": {"http_error": 500}}):
         pass
     assert "HTTP 500" in one_line(info.value)
 

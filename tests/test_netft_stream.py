@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import pytest
-from hypothesis import given
-from hypothesis import strategies as st
-
 from hg_netft.codec import Record, Status, encode_record
 from hg_netft.faults import DatagramFaults, SimFaults
 from hg_netft.stream import SensorRestartedError, SensorStatusError, StreamTracker
+from hypothesis import given
+from hypothesis import strategies as st
 
 COUNTS = (1, 2, 3, 4, 5, 6)
 

@@ -201,3 +201,16 @@ def test_closest_approach() -> None:
     dist, where = pe.closest_approach(p, np.array([[0.5, 0.002, 0.0], [2.0, 0.0, 0.0]]))
     np.testing.assert_allclose(dist, [0.002, 1.0], atol=1e-12)
     assert list(where) == [50, 100]
+
+
+@pytest.mark.parametrize(("pause", "segments"), [(0.1, 1), (0.6, 2)])
+def test_short_pauses_do_not_split_a_segment(pause: float, segments: int) -> None:
+    rate = 1000.0
+    t = np.arange(0.0, 4.0 + pause, 1.0 / rate)
+    moving = ((t >= 0.5) & (t < 1.5)) | ((t >= 1.5 + pause) & (t < 2.5 + pause))
+    p = np.zeros((len(t), 3))
+    p[:, 1] = np.cumsum(np.where(moving, 0.05, 0.0)) / rate
+    found = pe.motion_segments(t, p, np.tile([1.0, 0, 0, 0], (len(t), 1)), PARAMS)
+    assert len(found) == segments
+    assert t[found[0].start] == pytest.approx(0.5, abs=PARAMS.smooth)
+    assert t[found[-1].stop - 1] == pytest.approx(2.5 + pause, abs=PARAMS.smooth)

@@ -34,7 +34,7 @@ def column(rrd: Path, entity: str, component: str, timeline: str = "tick") -> tu
         if chunk.entity_path.lstrip("/") != entity or chunk.is_static:
             continue
         batch = chunk.to_record_batch()
-        if component not in batch.schema.names:
+        if component not in batch.schema.names or timeline not in batch.schema.names:
             continue
         keys.extend(int(v) for v in batch.column(timeline).cast("int64").to_pylist())
         values.extend(batch.column(component).to_pylist())

@@ -101,8 +101,9 @@ def default_pose_file(max_tilt_deg: float = 135.0) -> PoseFile:
     between those; tilted up to ``max_tilt_deg`` at three rolls. The rolls about the tool axis
     are what turns one tilt into several sensor-frame directions.
     """
+    # Ring by ring, each ring's rolls in the order that makes the shortest moves on an iiwa.
     rings = [(0.0, [0.0]), (45.0, [0.0, 90.0, 180.0, 270.0]),
-             (90.0, [45.0, 135.0, 225.0, 315.0]), (max_tilt_deg, [0.0, 120.0, 240.0])]
+             (90.0, [315.0, 225.0, 135.0, 45.0]), (max_tilt_deg, [60.0, 180.0, 300.0])]
     entries = [PoseEntry(name=f"tilt {tilt:.0f} deg roll {az:.0f} deg" if tilt else "tool down",
                          gravity=direction(tilt, az))
                for tilt, azimuths in rings if tilt <= max_tilt_deg for az in azimuths]

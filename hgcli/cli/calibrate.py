@@ -105,22 +105,31 @@ def _default_run_dir() -> Path:
 
 
 class _ProgressBar:
-    """A rich progress bar on stderr, driven by the procedure's progress reports."""
+    """A rich progress bar on stderr, driven by the procedure's progress reports.
+
+    Shown only on a terminal, and cleared when done, so that the report (stdout) and an error
+    (one line on stderr) stand alone.
+    """
 
     def __enter__(self) -> _ProgressBar:
         from rich.console import Console
         from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-        self._progress = Progress(
-            TextColumn("{task.description:<44}"), BarColumn(),
-            TextColumn("{task.completed:>6.1f}/{task.total:.1f} s robot time"),
-            TimeElapsedColumn(), console=Console(stderr=True), transient=False)
-        self._progress.__enter__()
-        self._task = self._progress.add_task("planning poses", total=1.0)
+        console = Console(stderr=True)
+        self._progress = None
+        if console.is_terminal:
+            self._progress = Progress(
+                TextColumn("{task.description:<44}"), BarColumn(),
+                TextColumn("{task.completed:>6.1f}/{task.total:.1f} s robot time"),
+                TimeElapsedColumn(), console=console, transient=True)
+            self._progress.__enter__()
+            self._task = self._progress.add_task("planning poses", total=1.0)
         return self
 
     def update(self, done: float, total: float, what: str) -> None:
-        self._progress.update(self._task, completed=done, total=total, description=what)
+        if self._progress is not None:
+            self._progress.update(self._task, completed=done, total=total, description=what)
 
     def __exit__(self, *exc: object) -> None:
-        self._progress.__exit__(None, None, None)
+        if self._progress is not None:
+            self._progress.__exit__(None, None, None)

@@ -5,14 +5,11 @@ from __future__ import annotations
 import json
 import sys
 import warnings
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import TypeVar
 
 import typer
-
-T = TypeVar("T")
 
 evaluate_app = typer.Typer(
     name="evaluate",
@@ -55,13 +52,9 @@ def _nominal(value: str):  # -> NominalPath | None
 def _evaluate(recordings: list[Path], nominal: str) -> list:
     from hgcli.evaluate import evaluate_file
 
-    nom = _nominal(nominal)
-    return [_quiet(lambda r=r: evaluate_file(r, nom)) for r in recordings]
-
-
-def _quiet(f: Callable[[], T]) -> T:
     with _warnings_as_lines():
-        return f()
+        nom = _nominal(nominal)
+        return [evaluate_file(r, nom) for r in recordings]
 
 
 @evaluate_app.command(name="path-error")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 import typer
@@ -33,6 +34,15 @@ def guide(
     viewer: bool = typer.Option(
         False, "--viewer", help="Open MuJoCo's viewer and guide the tool with the mouse "
                                 "(double-click the tool, Ctrl + right-drag)."),
+    waypoints: Path = typer.Option(
+        None, "--waypoints", help="Teach: the waypoints file poses are recorded to "
+                                  "(default RUN/waypoints.toml; see docs/teach.md)."),
+    dwell: float = typer.Option(
+        0.0, "--dwell", help="Teach: record the pose when the tool has rested this many "
+                             "seconds after a motion (0: off)."),
+    keys: bool = typer.Option(
+        None, "--keys/--no-keys", help="Teach: Enter or space records the pose (default: on "
+                                       "when the terminal is interactive)."),
     robot_config: Path = common.ROBOT_CONFIG,
     wrench_config: Path = common.WRENCH_CONFIG,
     out: Path = common.OUT,
@@ -57,11 +67,13 @@ def guide(
     if viewer:
         robot_options["viewer"] = True
     viz_options = rerun_options.RerunOptions.from_cli(rerun, rerun_file, rerun_url)
+    run = common.run_dir(out, "guide")
     req = GuideRequest(
         robot=robot, wrench=wrench, tool=session.load_tool(tool), guide=guide_cfg,
         scenario=scenario, duration=duration, robot_options=robot_options,
-        wrench_options=session.options_from(wrench_config), out=common.run_dir(out, "guide"),
-        seed=seed,
+        wrench_options=session.options_from(wrench_config), out=run,
+        seed=seed, waypoints=waypoints or run / "waypoints.toml", dwell=dwell or None,
+        keys=sys.stdin.isatty() if keys is None else keys,
     )
     rerun_sink = None
     if viz_options.enabled:
@@ -105,8 +117,9 @@ def format_summary(s: dict) -> str:
     ]
     if s.get("rerun"):
         lines.append(f"rerun: {s['rerun']['to']}")
-    if s.get("events"):
-        lines.append(f"events: {len(s['events'])} ({', '.join(e for _, e in s['events'][:5])})")
+    if s.get("waypoints"):
+        lines.append(f"waypoints: {len(s['waypoints'])} recorded to {s['waypoints_file']} "
+                     f"({', '.join(s['waypoints'][:8])}{', ...' if len(s['waypoints']) > 8 else ''})")
     return "\n".join(lines)
 
 

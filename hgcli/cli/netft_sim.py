@@ -20,6 +20,17 @@ def _vector(text: str, what: str) -> list[float]:
     return values
 
 
+CONFIG = typer.Option(
+    None, "--config",
+    help="TOML of the sensor: counts_per_force, counts_per_torque, force_units, torque_units, "
+         "rate_hz, buffer_size, force_noise, torque_noise and a faults table (docs/netft.md).")
+FAULT = typer.Option(
+    None, "--fault",
+    help="A fault as NAME=VALUE, repeatable: drop, duplicate, reorder, truncate, oversize "
+         "(probabilities), status (bits, e.g. 0x40000000), status_after, stall_after, "
+         "rewind_after, stop_after, steal_after (records), http_error (HTTP status).")
+
+
 def netft_sim(
     host: str = typer.Option("127.0.0.1", "--host", help="Address to serve on."),
     port: int = typer.Option(49152, "--port", help="RDT (UDP) port; 0 picks a free one."),
@@ -27,11 +38,7 @@ def netft_sim(
         8080, "--http-port",
         help="HTTP port of netftapi2.xml (a real sensor uses 80; set http_port in the wrench "
              "config to match); 0 picks a free one."),
-    config: Path = typer.Option(
-        None, "--config",
-        help="TOML of the sensor: counts_per_force, counts_per_torque, force_units, "
-             "torque_units, rate_hz, buffer_size, force_noise, torque_noise and a faults "
-             "table (docs/netft.md)."),
+    config: Path = CONFIG,
     rate: float = typer.Option(None, "--rate", help="Records per second (comrdtrate, 1-7000)."),
     counts_per_force: float = typer.Option(None, "--counts-per-force", help="cfgcpf."),
     counts_per_torque: float = typer.Option(None, "--counts-per-torque", help="cfgcpt."),
@@ -39,11 +46,7 @@ def netft_sim(
     torque_units: str = typer.Option(None, "--torque-units", help="scfgtu: N-m, N-mm, lbf-in, ..."),
     force: str = typer.Option("0,0,0", "--force", help="The reading's force Fx,Fy,Fz [N]."),
     torque: str = typer.Option("0,0,0", "--torque", help="The reading's torque Tx,Ty,Tz [N·m]."),
-    fault: list[str] = typer.Option(
-        None, "--fault",
-        help="A fault as NAME=VALUE, repeatable: drop, duplicate, reorder, truncate, oversize "
-             "(probabilities), status (bits, e.g. 0x40000000), status_after, stall_after, "
-             "rewind_after, stop_after, steal_after (records), http_error (HTTP status)."),
+    fault: list[str] = FAULT,
     duration: float = typer.Option(None, "--duration", help="Stop after this many seconds; "
                                                             "default: Ctrl-C."),
     seed: int = typer.Option(0, "--seed", help="Seed of the noise and the faults."),
@@ -56,6 +59,7 @@ def netft_sim(
     itself, fed by the simulation (docs/netft.md).
     """
     from hg_netft.sim import SimSensorConfig, SimulatedSensor
+
     from hgcli import session
     from hgcli.config import validate
     from hgcli.core.spatial import Wrench

@@ -304,7 +304,7 @@ def loop_period(res: PathError) -> Figure:
         )
         * 1.3
     )
-    bins = np.linspace(0.0, top, 80)
+    bins = np.linspace(0.0, top, 80).tolist()
     fig = new_figure(8.0, 4.0)
     ax = fig.subplots()
     ax.hist(np.clip(period, 0, top), bins=bins, alpha=0.6, label="period between ticks")
@@ -344,7 +344,8 @@ def comparison(results: Sequence[PathError]) -> Figure:
             np.maximum(dev, 1e-6),
             color=f"C{n}",
             lw=1,
-            label=f"{r.name} ({r.mode}): max {r.max_deviation * 1e3:.4f} mm",
+            label=f"{r.name if r.name == r.mode else f'{r.name} ({r.mode})'}: "
+            f"max {r.max_deviation * 1e3:.4f} mm",
         )
     ax.set_yscale("log")
     ax.set_xlabel("distance along the nominal [mm]")

@@ -189,7 +189,8 @@ class RowLogger:
         # Bodies, decimated.
         pick = self._link_rows(t)
         if len(pick):
-            robot.log_body_poses(self.rec, t[pick], q[pick], self.kinematics, self.bodies)
+            robot.log_body_poses(self.rec, t[pick], q[pick], self.kinematics, self.bodies,
+                                 ticks=ticks[pick])
         self.rows_logged += n
 
     def _link_rows(self, t: Array) -> list[int]:

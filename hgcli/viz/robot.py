@@ -176,8 +176,10 @@ def body_poses(kinematics: Any, q_rows: Array, bodies: list[str]) -> Array:
 
 
 def log_body_poses(rec: Any, times: Array, q_rows: Array, kinematics: Any,
-                   bodies: list[str], timeline: str = scene.TIME) -> None:
-    """Send the bodies' poses at ``times`` [s] (or sequence numbers on ``POSE``) in columns."""
+                   bodies: list[str], timeline: str = scene.TIME,
+                   ticks: Array | None = None) -> None:
+    """Send the bodies' poses at ``times`` [s] (or sequence numbers on ``POSE``) in columns,
+    also at the control ``ticks`` when given."""
     import rerun as rr
 
     if len(times) == 0:
@@ -185,8 +187,11 @@ def log_body_poses(rec: Any, times: Array, q_rows: Array, kinematics: Any,
     poses = body_poses(kinematics, q_rows, bodies)
     index = (rr.TimeColumn(timeline, duration=times) if timeline == scene.TIME
              else rr.TimeColumn(timeline, sequence=np.asarray(times, dtype=np.int64)))
+    indexes = [index]
+    if ticks is not None:
+        indexes.append(rr.TimeColumn(scene.TICK, sequence=np.asarray(ticks, dtype=np.int64)))
     for b, body in enumerate(bodies):
         T = poses[:, b]
-        rec.send_columns(scene.body_path(body), indexes=[index],
+        rec.send_columns(scene.body_path(body), indexes=indexes,
                          columns=rr.Transform3D.columns(
                              translation=T[:, :3, 3], quaternion=matrices_to_xyzw(T[:, :3, :3])))

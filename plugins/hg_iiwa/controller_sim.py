@@ -237,6 +237,7 @@ class ControllerSim:
         self._thread: threading.Thread | None = None
         self._error: BaseException | None = None
         self._buf = bytearray(65536)
+        self._client = (cfg.client_host, cfg.client_port)
         self.done = threading.Event()
 
     def _cycles(self, seconds: float) -> int:
@@ -269,6 +270,19 @@ class ControllerSim:
             raise HgError("fri-sim: socket not open")
         host, port = self._sock.getsockname()[:2]
         return host, port
+
+    def set_client(self, host: str, port: int) -> None:
+        """Send to the client at ``host``:``port`` (call before :meth:`start`)."""
+        self._client = (host, port)
+
+    @property
+    def client(self) -> tuple[str, int]:
+        return self._client
+
+    @property
+    def last_target(self) -> Array:
+        """The last joint target the client sent in COMMANDING_ACTIVE (or the hold) [rad]."""
+        return self._to.copy()
 
     def start(self) -> ControllerSim:
         """Run in a background thread (binds first, so errors show here)."""
@@ -375,7 +389,6 @@ class ControllerSim:
         self._sent_seq = np.full(_RING, -1, dtype=np.int64)
         self._delayed: list[tuple[float, bytes]] = []
         self._held: bytes | None = None
-        self._client = (self.cfg.client_host, self.cfg.client_port)
         wall0 = time.time()
         t_start = time.perf_counter()
         t_next = t_start

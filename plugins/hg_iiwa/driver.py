@@ -96,6 +96,21 @@ class IiwaConfig(Strict):
                 from err
 
 
+def _missing(msg: Monitoring) -> str | None:
+    """What a commanding-state message lacks that the controller always sends, or None.
+
+    Such a message (a truncated datagram can parse as a shorter one) is dropped and counted.
+    """
+    if not msg.session_state.commanding:
+        return None
+    if msg.ipo is None or msg.ipo.q_ipo is None:
+        return f"no ipoData.jointPosition in {msg.session_state.name}"
+    if msg.q_measured is None or msg.tau_measured is None or msg.tau_external is None:
+        return (f"no measuredJointPosition, measuredTorque or externalTorque in "
+                f"{msg.session_state.name}")
+    return None
+
+
 class IiwaDriver(RobotDriver):
     """The FRI client for a KUKA LBR iiwa 7 R800 in a joint-position overlay."""
 
@@ -209,11 +224,8 @@ class IiwaDriver(RobotDriver):
                                  f"(controller in {reaction.state.name}): start the Sunrise "
                                  "application's joint overlay")
         msg = reaction.message
-        if msg.q_measured is None or msg.tau_measured is None or msg.tau_external is None:
-            raise self._fail("controller sent no measuredJointPosition, measuredTorque or "
-                             "externalTorque in COMMANDING_ACTIVE")
         if self._last_command is None:
-            assert msg.ipo is not None and msg.ipo.q_ipo is not None
+            assert msg.ipo is not None and msg.ipo.q_ipo is not None  # see _missing()
             self._last_command = msg.ipo.q_ipo.copy()
         self._active = True
         self._pending = (reaction, arrived)
@@ -281,6 +293,11 @@ class IiwaDriver(RobotDriver):
             self._dropped[err.kind] += 1
             self._last_decode_error = str(err)
             return None
+        missing = _missing(msg)
+        if missing is not None:
+            self._dropped["incomplete"] += 1
+            self._last_decode_error = f"incomplete FRI datagram: {missing}"
+            return None
         if self._framing is None:
             self._framing = framing
         return msg
@@ -321,8 +338,6 @@ class IiwaDriver(RobotDriver):
         msg = reaction.message
         state = reaction.state
         self._last_msg = msg
-        if self._seq0 is None:
-            self._seq0 = msg.sequence
         if reaction.changed and len(self._transitions) < _MAX_TRANSITIONS:
             self._transitions.append(f"{reaction.previous.name}->{state.name}")
         if self._active and state is not SessionState.COMMANDING_ACTIVE:
@@ -418,12 +433,13 @@ class IiwaDriver(RobotDriver):
         return self._send_period_s() * self._session.receive_multiplier
 
     def _make_state(self, msg: Monitoring) -> RobotState:
-        if msg.timestamp is not None:
-            if self._stamp0 is None:
-                self._stamp0 = msg.timestamp
+        # Time 0 is the first state returned; the controller's time stamp, else its counter.
+        if self._seq0 is None:
+            self._seq0, self._stamp0 = msg.sequence, msg.timestamp
+        if msg.timestamp is not None and self._stamp0 is not None:
             t = (msg.timestamp[0] - self._stamp0[0]) + 1e-9 * (msg.timestamp[1] - self._stamp0[1])
         else:
-            t = ((msg.sequence - (self._seq0 or 0)) % (1 << 32)) * self._send_period_s()
+            t = ((msg.sequence - self._seq0) % (1 << 32)) * self._send_period_s()
         sign = float(self.cfg.torque_sign)
         zeros = np.zeros(7)
         q_ipo = msg.ipo.q_ipo if msg.ipo is not None else None

@@ -11,6 +11,7 @@ import math
 import re
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Annotated
 
 import numpy as np
@@ -142,17 +143,22 @@ class Scale:
         """[N·m] per count."""
         return torque_factor(self.torque_units) / self.counts_per_torque
 
+    @cached_property
+    def _per_count(self) -> NDArray[np.float64]:
+        return np.repeat([self.newtons_per_count, self.newton_metres_per_count], 3)
+
     def per_count(self) -> NDArray[np.float64]:
         """[N, N, N, N·m, N·m, N·m] per count, for Fx..Tz."""
-        return np.repeat([self.newtons_per_count, self.newton_metres_per_count], 3)
+        return self._per_count.copy()
 
     def to_wrench(self, counts: tuple[int, ...] | NDArray[np.int64]) -> Wrench:
         """Counts Fx..Tz -> force [N] and torque [N·m]."""
-        return Wrench.from_array(np.asarray(counts, dtype=float) * self.per_count())
+        w = np.asarray(counts, dtype=float) * self._per_count
+        return Wrench(w[:3], w[3:])
 
     def to_counts(self, wrench: Wrench) -> tuple[int, int, int, int, int, int]:
         """Force [N] and torque [N·m] -> counts Fx..Tz, rounded (what a sensor sends)."""
-        counts = np.rint(wrench.as_array() / self.per_count())
+        counts = np.rint(wrench.as_array() / self._per_count)
         return tuple(int(c) for c in counts)  # type: ignore[return-value]
 
 

@@ -95,6 +95,7 @@ class SimulatedSensor:
         self.rate_hz = config.rate_hz
         self._per_count = self.scale.per_count()
         self._sigma = np.repeat([config.force_noise, config.torque_noise], 3)
+        self._noisy = bool(self._sigma.any())
         self._noise = np.random.default_rng(seed)
         self._faults = DatagramFaults(config.faults, seed + 1)
         self._lock = threading.Lock()
@@ -250,11 +251,13 @@ class SimulatedSensor:
             self._ft += 1
             if faults.rewind_after is not None and n == faults.rewind_after + 1:
                 self._ft = 1
-            sample = self._reading + self._noise.normal(0.0, 1.0, 6) * self._sigma
-            raw = self._raw_counts(sample) - self._bias_counts
-            if np.any(raw > INT32_MAX) or np.any(raw < INT32_MIN):
-                status |= Status.ERROR | Status.SATURATION
-            counts = tuple(int(c) for c in np.clip(raw, INT32_MIN, INT32_MAX))
+            sample = self._reading
+            if self._noisy:
+                sample = sample + self._noise.normal(0.0, 1.0, 6) * self._sigma
+            raw = (self._raw_counts(sample) - self._bias_counts).tolist()
+            if max(raw) > INT32_MAX or min(raw) < INT32_MIN:
+                status |= Status.ERROR | Status.SATURATION  # encode_record clips the counts
+            counts = tuple(raw)
             self._last_counts = counts  # type: ignore[assignment]
         if n > faults.status_after:
             status |= faults.status

@@ -93,9 +93,11 @@ class RdtSocket:
             raise TransportError(f"cannot send to the sensor at {self.peer[0]}:{self.peer[1]}: "
                                  f"{err.strerror or err}") from err
 
-    def drain(self) -> list[Arrival]:
-        """Every datagram queued from the sensor, oldest first; returns at once."""
-        arrivals: list[Arrival] = []
+    def receive_one(self) -> Arrival | None:
+        """The oldest queued datagram from the sensor, or None; returns at once.
+
+        Datagrams from other addresses on the way are counted in ``foreign`` and dropped.
+        """
         for _ in range(_DRAIN_LIMIT):
             try:
                 if self.kernel_timestamps:
@@ -106,14 +108,24 @@ class RdtSocket:
                     data, addr = self.sock.recvfrom(_RECV_SIZE)
                     stamp = None
             except (BlockingIOError, InterruptedError):
-                break
+                return None
             except OSError as err:  # e.g. a queued ICMP error on some systems: skip it
                 log.debug("receive error ignored: %s", err)
                 continue
             if tuple(addr[:2]) != self.peer:
                 self.foreign += 1
                 continue
-            arrivals.append(Arrival(data, stamp if stamp is not None else time.time_ns()))
+            return Arrival(data, stamp if stamp is not None else time.time_ns())
+        return None
+
+    def drain(self) -> list[Arrival]:
+        """Every datagram queued from the sensor, oldest first; returns at once."""
+        arrivals: list[Arrival] = []
+        for _ in range(_DRAIN_LIMIT):
+            arrival = self.receive_one()
+            if arrival is None:
+                break
+            arrivals.append(arrival)
         return arrivals
 
     def wait(self, timeout: float) -> bool:
