@@ -49,7 +49,7 @@ def demo() -> None:
     for step in steps:
         sh(*step)
     if (run / "report").exists():
-        print(f"\nOpen the report: {run / 'report' / 'index.html'}")
+        print(f"\nOpen the report: {run / 'report' / 'report.html'}")
 
 
 def test() -> None:

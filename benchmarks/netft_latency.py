@@ -90,8 +90,8 @@ def drained(rate: float, seconds: float) -> str:
             for _ in paced(seconds):
                 newest = sensor.status()["records"]
                 src.read(state, snapshot)
-                assert src._last is not None
-                lags.append(newest - src._last.rdt_sequence)
+                assert src.last_record is not None
+                lags.append(newest - src.last_record.rdt_sequence)
             status = src.status()
     us = src.latency.values_us()
     return describe(f"wall clock {rate:g} Hz, drained, 1 kHz reads", us,

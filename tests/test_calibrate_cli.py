@@ -15,7 +15,10 @@ QUICK = ["--speed", "1.0", "--acceleration", "4", "--settle", "0.4", "--average"
 
 
 def run(capsys, *args: str) -> tuple[int, str, str]:
-    code = main([str(a) for a in args])
+    argv = [str(a) for a in args]
+    if argv[0] == "calibrate" and "--rerun" not in argv and "--help" not in argv:
+        argv += ["--rerun", "off"]  # never a viewer from a test, display or not
+    code = main(argv)
     out = capsys.readouterr()
     return code, out.out, out.err
 
@@ -39,8 +42,9 @@ def test_quick_calibration_writes_a_tool_file_guide_can_read(capsys, tmp_path: P
     sensor = tmp_path / "sensor.toml"
     sensor.write_text("force_bias = [0.8, -0.5, 1.2]\ntorque_bias = [0.02, -0.01, 0.015]\n")
     code, out, err = run(capsys, "calibrate", "--tool", "default", "--wrench-config", sensor,
-                         "--out", tmp_path / "run", *QUICK)
+                         "--out", tmp_path / "run", "--rerun", "save", *QUICK)
     assert code == 0, err
+    assert (tmp_path / "run" / "rerun.rrd").stat().st_size > 0
     tool = load(ToolConfig, tmp_path / "run" / "tool.toml")
     assert tool.mass == pytest.approx(1.2, abs=0.01)
     assert tool.force_bias == pytest.approx([0.8, -0.5, 1.2], abs=0.05)
@@ -60,6 +64,13 @@ def test_unreachable_pose_file(capsys, tmp_path: Path) -> None:
     assert "pose 2 (far away)" in line and "out of reach" in line
     assert target.read_text() == original
     assert not (tmp_path / "run").exists()
+
+
+def test_refused_with_rerun_save_keeps_only_the_viewer_recording(capsys, tmp_path: Path) -> None:
+    code, _, err = run(capsys, "calibrate", "--poses", DATA / "poses_unreachable.toml", "--out",
+                       tmp_path / "run", "--rerun", "save")
+    assert code == 2 and "out of reach" in one_line_error(err)
+    assert sorted(p.name for p in (tmp_path / "run").iterdir()) == ["rerun.rrd"]
 
 
 def test_too_few_directions(capsys, tmp_path: Path) -> None:

@@ -104,13 +104,15 @@ def test_full_calibration_identifies_the_tool_and_writes_the_file(rig: Rig, tmp_
     np.testing.assert_allclose(tool.force_bias, F0, atol=0.02)
     np.testing.assert_allclose(tool.torque_bias, T0, atol=1e-3)
     # Everything not identified is the believed tool's.
-    assert tool.name == "guess" and tool.sensor == rig.physical.sensor and tool.tcp == rig.physical.tcp
+    assert tool.name == "guess"
+    assert tool.sensor == rig.physical.sensor and tool.tcp == rig.physical.tcp
     assert tool.calibration["model"] == "wrench" and tool.calibration["poses"] == 12
     est = outcome.report["estimate"]
     assert abs(est["mass_kg"] - 1.6) < 5 * est["mass_std_kg"] + 1e-4
     assert set(est["residual_rms"]) == {"fx", "fy", "fz", "tx", "ty", "tz"}
     assert est["condition_number"] < 2.0
-    assert (tmp_path / "run" / "report.json").exists() and (tmp_path / "run" / "report.txt").exists()
+    assert (tmp_path / "run" / "report.json").exists()
+    assert (tmp_path / "run" / "report.txt").exists()
     assert "mass" in outcome.text and "condition" in outcome.text
     # Progress was reported, monotonic, ending at the total.
     done = [p[0] for p in progress]
@@ -182,7 +184,8 @@ def test_sensor_error_mid_way_holds_the_robot_and_writes_nothing(rig: Rig, tmp_p
 
 def test_sensor_that_stops_streaming_is_noticed(rig: Rig, tmp_path: Path) -> None:
     rig.stale_at = 3.0
-    with pytest.raises(CalibrationAborted, match=r"wrench source failed at pose .*: no (new|fresh) sample (for|in) 0\.\d+ s"):
+    with pytest.raises(CalibrationAborted, match=r"wrench source failed at pose .*: "
+                                                 r"no (new|fresh) sample (for|in) 0\.\d+ s"):
         calibration_run.run_calibrate(request(rig, tmp_path))
     assert len(rig.robot.holds) == 1
     assert_nothing_written(tmp_path)

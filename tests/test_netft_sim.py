@@ -225,3 +225,32 @@ def test_int32_overflow_sets_the_saturation_bit() -> None:
         rec = receive(sock)[0]
     assert rec.status & 0x40000000
     assert rec.counts[0] == 2**31 - 1
+
+
+# -- `hg netft-sim` -------------------------------------------------------------------------------
+
+def test_netft_sim_command_serves_and_reports(capsys) -> None:  # type: ignore[no-untyped-def]
+    from hgcli.cli.main import main
+
+    code = main(["netft-sim", "--port", "0", "--http-port", "0", "--duration", "0.2",
+                 "--torque-units", "N-mm", "--counts-per-torque", "1000", "--fault", "drop=0.1",
+                 "--fault", "status=0x80010000"])
+    out = capsys.readouterr().out
+    assert code == 0, out
+    assert "netft-sim: RDT on udp://127.0.0.1:" in out and "1000 counts/N-mm" in out
+    assert "injected" in out
+
+
+@pytest.mark.parametrize("args, expected", [
+    (["--fault", "dorp=0.1"], "faults.dorp: unknown field"),
+    (["--fault", "drop"], "expected NAME=VALUE"),
+    (["--force-units", "furlong"], "unknown force unit 'furlong'"),
+    (["--force", "1,2"], "--force: expected three comma-separated numbers"),
+])
+def test_netft_sim_bad_input_is_one_line(capsys, args: list[str], expected: str) -> None:  # type: ignore[no-untyped-def]
+    from hgcli.cli.main import main
+
+    code = main(["netft-sim", "--port", "0", "--http-port", "0", "--duration", "0.1", *args])
+    err = capsys.readouterr().err
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert code == 2 and len(lines) == 1 and expected in lines[0], err

@@ -169,7 +169,7 @@ def test_wall_clock_sensor_faster_than_the_reader_never_lags(ctx, tool, kinemati
                 before = sensor.status()["records"]
                 state = plain.read()
                 src.read(state, kinematics.compute(state.q))
-                assert src._last is not None and src._last.rdt_sequence >= before - 1
+                assert src.last_record is not None and src.last_record.rdt_sequence >= before - 1
             assert src.status()["records"] > 200
         for _ in range(200):  # the sensor's request thread acts within milliseconds
             if not sensor.streaming:
@@ -191,7 +191,7 @@ def test_counted_faults_keep_the_values_right(ctx, robot, kinematics, fault, cou
     with embedded(ctx, robot, {"faults": fault}, max_missed_ticks=50) as src:
         samples = reads(src, robot, kinematics, 300)
         status = src.status()
-        used = src._last
+        used = src.last_record
     assert status[counter] > 10
     expected = robot.true_wrench().as_array()
     for s in samples:  # every sample, fresh or repeated, is a real reading
@@ -206,8 +206,8 @@ def test_reordered_records_never_go_back(ctx, robot, kinematics) -> None:  # typ
         seqs = []
         for _ in range(300):
             reads(src, robot, kinematics, 1)
-            assert src._last is not None
-            seqs.append(src._last.rdt_sequence)
+            assert src.last_record is not None
+            seqs.append(src.last_record.rdt_sequence)
         assert src.status()["stale"] > 10
     assert seqs == sorted(seqs)
 
@@ -215,13 +215,13 @@ def test_reordered_records_never_go_back(ctx, robot, kinematics) -> None:  # typ
 def test_datagrams_from_other_addresses_are_ignored(ctx, robot, kinematics) -> None:  # type: ignore[no-untyped-def]
     with embedded(ctx, robot) as src, socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as rogue:
         rogue.bind(("127.0.0.1", 0))
-        assert src._sock is not None
-        target = ("127.0.0.1", src._sock.local_address[1])
+        assert src.local_address is not None
+        target = ("127.0.0.1", src.local_address[1])
         for i in range(10):  # valid records, far newer, absurd values
             rogue.sendto(encode_record(Record(1000 + i, 1000 + i, 0, (10**9,) * 6)), target)
         samples = reads(src, robot, kinematics, 5)
         assert src.status()["foreign"] == 10
-        assert src._last is not None and src._last.rdt_sequence < 1000
+        assert src.last_record is not None and src.last_record.rdt_sequence < 1000
     for s in samples:
         assert np.abs(s.wrench.force).max() < 100.0
 
@@ -268,8 +268,8 @@ def test_stalled_sensor_raises_after_the_missed_ticks(ctx, robot, kinematics) ->
 def test_second_client_taking_the_stream_raises(ctx, robot, kinematics) -> None:  # type: ignore[no-untyped-def]
     with embedded(ctx, robot, {"faults": {"steal_after": 5}}) as src:
         samples, err = read_until_error(src, robot, kinematics)
-        assert src.sim is not None and src._sock is not None
-        assert src.sim.owner != ("127.0.0.1", src._sock.local_address[1])
+        assert src.sim is not None and src.local_address is not None
+        assert src.sim.owner != ("127.0.0.1", src.local_address[1])
     assert isinstance(err, StreamStoppedError)
     assert "another client took the stream" in one_line(err)
     assert sum(s.fresh for s in samples) >= 4 and not samples[-1].fresh

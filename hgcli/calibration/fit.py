@@ -70,6 +70,8 @@ def check_pose_set(gravity_in_sensor: Array, limits: AcceptanceLimits, model: Mo
     g = np.asarray(gravity_in_sensor, dtype=float).reshape(-1, 3)
     coverage = payload.gravity_coverage(g)
     if model == "joint":
+        if J_base_sensor is None or R_base_sensor is None:
+            raise ValueError("the joint model needs the Jacobians and orientations")
         A = payload.stack_joint_regressor(J_base_sensor, R_base_sensor)
     else:
         A = payload.stack_wrench_regressor(g)
@@ -109,8 +111,8 @@ def check_rest(measurements: Sequence[PoseMeasurement], limits: AcceptanceLimits
         unit = "N" if a < 3 else "N·m"
         raise NotAtRestError(
             f"{measurements[i].label}: the wrench varied while sampling ({payload.WRENCH_AXES[a]} "
-            f"std {std[i, a]:.3g} {unit}, typical {typical[a]:.3g} {unit}): the tool was touched or "
-            "moving; nothing was written")
+            f"std {std[i, a]:.3g} {unit}, typical {typical[a]:.3g} {unit}): the tool was touched "
+            "or moving; nothing was written")
 
 
 def wrench_sigma(measurements: Sequence[PoseMeasurement]) -> Array:
@@ -139,7 +141,8 @@ def _check_residuals(residuals: Array, sigma: Array, floors: Array, axes: Sequen
     if np.any(bad):
         worst = int(np.argmax(np.linalg.norm(residuals / sigma, axis=1)))
         raise ResidualError(
-            [f"{axes[a]} {rms[a]:.3g} {units[a]} = {in_sigma[a]:.1f} sigma" for a in np.flatnonzero(bad)],
+            [f"{axes[a]} {rms[a]:.3g} {units[a]} = {in_sigma[a]:.1f} sigma"
+             for a in map(int, np.flatnonzero(bad))],
             labels[worst], hint)
 
 

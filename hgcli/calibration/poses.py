@@ -41,7 +41,7 @@ class PoseEntry(Strict):
     """One pose of a pose file: joint positions, a flange orientation, or a gravity direction."""
 
     name: str | None = None
-    q_deg: list[float] | None = Field(None, min_length=7, max_length=7)
+    q_deg: list[float] | None = Field(default=None, min_length=7, max_length=7)
     rpy_deg: Vec3 | None = None
     gravity: Vec3 | None = None
     position: Vec3 | None = None
@@ -62,7 +62,7 @@ class PoseEntry(Strict):
 class PoseFile(Strict):
     """A user's pose set (``hg calibrate --poses FILE``)."""
 
-    position: Vec3 | None = Field(None, description="working position of the flange [m]")
+    position: Vec3 | None = Field(default=None, description="working position of the flange [m]")
     pose: list[PoseEntry] = Field(min_length=1)
 
 
@@ -186,11 +186,11 @@ def _plan_entry(entry: PoseEntry, kin: Kinematics, working: Array, R_ref: Array,
         T = np.eye(4)
         T[:3, :3] = rpy_to_matrix(np.deg2rad(entry.rpy_deg))
         T[:3, 3] = position
-        q, problem = _best_solution([T], kin, previous, q_start, limits, margin)
-        if q is None:
+        best, problem = _best_solution([T], kin, previous, q_start, limits, margin)
+        if best is None:
             raise UnreachablePoseError("", f"flange at {np.round(position, 3).tolist()} m, rpy "
                                            f"{entry.rpy_deg} deg: {problem}")
-        return q
+        return best
     assert entry.gravity is not None
     u = np.asarray(entry.gravity, dtype=float) / np.linalg.norm(entry.gravity)
     # Orientations with gravity along u in the sensor frame: R_base_sensor u = down, i.e. one
@@ -202,12 +202,13 @@ def _plan_entry(entry: PoseEntry, kin: Kinematics, working: Array, R_ref: Array,
         T[:3, :3] = exp_so3(np.array([0.0, 0.0, yaw])) @ R0 @ R_flange_sensor.T
         T[:3, 3] = position
         targets.append(T)
-    q, problem = _best_solution(targets, kin, previous, q_start, limits, margin)
-    if q is None:
+    best, problem = _best_solution(targets, kin, previous, q_start, limits, margin)
+    if best is None:
+        where = np.round(position, 3).tolist()
         raise UnreachablePoseError("", f"no orientation with gravity along sensor "
-                                       f"{np.round(u, 3).tolist()} at {np.round(position, 3).tolist()}"
-                                       f" m is reachable: {problem}")
-    return q
+                                       f"{np.round(u, 3).tolist()} at {where} m is reachable: "
+                                       f"{problem}")
+    return best
 
 
 def _best_solution(targets: list[Array], kin: Kinematics, previous: Array, q_start: Array,

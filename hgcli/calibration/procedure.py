@@ -14,6 +14,7 @@ import logging
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -36,6 +37,16 @@ Array = NDArray[np.float64]
 
 #: progress(done [s], total [s], what): planned robot time done and in all, and the phase.
 ProgressFn = Callable[[float, float, str], None]
+
+
+class Observer(Protocol):
+    """Something that watches the procedure (the rerun view, ``hgcli.viz.calibration``)."""
+
+    def robot(self, t: float, q: Array) -> None:
+        """The robot at time ``t`` [s] (every ``progress_every`` ticks)."""
+
+    def sample(self, index: int, q: Array, wrench_in_sensor: Array) -> None:
+        """The averaged wrench [N, N·m] at pose ``index``."""
 
 
 @dataclass(frozen=True)
@@ -97,7 +108,7 @@ class PoseMeasurement:
 
 
 def jacobian_at_sensor(kin: KinematicsSnapshot) -> Array:
-    """The Jacobian at the sensor origin from the one at the TCP: v_s = v_tcp + w x (p_s - p_tcp)."""
+    """The Jacobian at the sensor origin from the TCP's: v_s = v_tcp + w x (p_s - p_tcp)."""
     J = kin.J_base_tcp.copy()
     J[:3] += skew(kin.p_base_tcp - kin.p_base_sensor) @ J[3:]
     return J
@@ -115,7 +126,8 @@ def plan_moves(poses: Sequence[PlannedPose], q_start: Array, limits: JointLimits
     return moves
 
 
-def planned_duration(moves: Sequence[trajectory.JointTrajectory], settings: MotionSettings) -> float:
+def planned_duration(moves: Sequence[trajectory.JointTrajectory],
+                     settings: MotionSettings) -> float:
     """Robot time the procedure takes [s]."""
     return sum(m.duration for m in moves) + len(moves) * (settings.settle_s + settings.average_s)
 
@@ -125,7 +137,8 @@ class _Ticker:
 
     def __init__(self, robot: RobotDriver, source: WrenchSource, kinematics: Kinematics,
                  settings: MotionSettings, state: RobotState) -> None:
-        self.robot, self.source, self.kinematics, self.settings = robot, source, kinematics, settings
+        self.robot, self.source, self.kinematics = robot, source, kinematics
+        self.settings = settings
         self.state = state
         self.last_command = (state.q if state.q_commanded is None else state.q_commanded).copy()
         self.last_fresh = state.time
@@ -147,7 +160,8 @@ class _Ticker:
 
 def measure(robot: RobotDriver, source: WrenchSource, kinematics: Kinematics,
             poses: Sequence[PlannedPose], limits: JointLimits, period: float,
-            settings: MotionSettings, progress: ProgressFn | None = None) -> list[PoseMeasurement]:
+            settings: MotionSettings, progress: ProgressFn | None = None,
+            observer: Observer | None = None) -> list[PoseMeasurement]:
     """Visit every pose and average the readings there.
 
     The robot and the source must be open and the source bound to the robot.
@@ -160,6 +174,7 @@ def measure(robot: RobotDriver, source: WrenchSource, kinematics: Kinematics,
         period: control period [s].
         settings: speeds, settle and sampling times.
         progress: called every ``settings.progress_every`` ticks.
+        observer: shown the robot every ``settings.progress_every`` ticks and every average.
 
     Raises:
         CalibrationAborted: the robot or the sensor failed; the robot holds its last command.
@@ -172,7 +187,7 @@ def measure(robot: RobotDriver, source: WrenchSource, kinematics: Kinematics,
         moves = plan_moves(poses, ticker.last_command, limits, settings)
         total = planned_duration(moves, settings)
         report = progress or (lambda done, total, what: None)
-        clock = _Clock(report, total, settings.progress_every, period)
+        clock = _Clock(report, total, settings.progress_every, period, ticker, observer)
         results = []
         for k, (pose, move) in enumerate(zip(poses, moves, strict=True)):
             where = f"{pose.label} ({k + 1}/{len(poses)})"
@@ -187,6 +202,8 @@ def measure(robot: RobotDriver, source: WrenchSource, kinematics: Kinematics,
             phase = f"{where}: sampling"
             results.append(_sample(ticker, pose, max(round(settings.average_s / period), 2),
                                    period, clock, phase))
+            if observer is not None:
+                observer.sample(k, results[-1].q, results[-1].wrench_mean)
         report(total, total, "done")
         return results
     except (WrenchSourceError, DriverError) as err:
@@ -226,16 +243,20 @@ def _sample(ticker: _Ticker, pose: PlannedPose, n: int, period: float, clock: _C
 
 
 class _Clock:
-    """Planned robot time done, reported every few ticks."""
+    """Planned robot time done, reported (and the robot shown) every few ticks."""
 
-    def __init__(self, report: ProgressFn, total: float, every: int, period: float) -> None:
+    def __init__(self, report: ProgressFn, total: float, every: int, period: float,
+                 ticker: _Ticker, observer: Observer | None) -> None:
         self.report, self.total, self.every, self.period = report, total, max(every, 1), period
+        self.ticker, self.observer = ticker, observer
         self.ticks = 0
 
     def advance(self, phase: str) -> None:
         self.ticks += 1
         if self.ticks % self.every == 0:
             self.report(min(self.ticks * self.period, self.total), self.total, phase)
+            if self.observer is not None:
+                self.observer.robot(self.ticker.state.time, self.ticker.state.q)
 
 
 def _hold(robot: RobotDriver, q: Array) -> None:

@@ -19,8 +19,8 @@ import numpy as np
 
 from hgcli import session
 from hgcli.config import ToolConfig
-from hgcli.errors import ConfigError
 from hgcli.core import payload
+from hgcli.errors import ConfigError
 from hgcli.plugin_api import PluginContext
 
 from . import fit, poses, procedure, report, toolfile
@@ -48,6 +48,9 @@ class CalibrateRequest:
             external joint torques), ``auto``: joint for the ``joint-torque`` source.
         margin_deg: required distance of every joint from its limits at every pose [deg].
         scenario: a simulated operator (sim only), e.g. to show a touched tool being refused.
+        progress: told the planned robot time done, in all, and the phase.
+        viz: the rerun view (``hgcli.viz.calibration.CalibrationViz``) or None; the caller
+            opens and closes it.
     """
 
     robot: str
@@ -67,6 +70,7 @@ class CalibrateRequest:
     motion: procedure.MotionSettings = field(default_factory=procedure.MotionSettings)
     limits: fit.AcceptanceLimits = field(default_factory=fit.AcceptanceLimits)
     progress: procedure.ProgressFn | None = None
+    viz: Any = None
 
 
 @dataclass(frozen=True)
@@ -118,14 +122,18 @@ def run_calibrate(req: CalibrateRequest) -> CalibrationOutcome:
         planned = poses.plan_poses(pose_set, kinematics, q_start, limits,
                                    np.deg2rad(req.margin_deg), strict=req.pose_file is not None)
         _check_planned(planned, kind, kinematics, req.limits)
+        if req.viz is not None:
+            req.viz.pose_set(np.array([p.q for p in planned]), [p.label for p in planned])
         measurements = procedure.measure(robot, source, kinematics, planned, limits, req.period,
-                                         req.motion, req.progress)
+                                         req.motion, req.progress, req.viz)
         status = {"robot": robot.status(), "wrench": source.status()}
     tool, estimate = _fit(kind, measurements, req)
-    coverage = payload.gravity_coverage([m.gravity_in_sensor for m in measurements])
-    rep = {
+    gravity = np.array([m.gravity_in_sensor for m in measurements])
+    coverage = payload.gravity_coverage(gravity)
+    created = _dt.datetime.now(_dt.UTC).isoformat()
+    rep: dict[str, Any] = {
         "command": "calibrate",
-        "created": _dt.datetime.now(_dt.timezone.utc).isoformat(),
+        "created": created,
         "model": kind, "robot": req.robot, "wrench": req.wrench, "tool_name": req.tool.name,
         "pose_file": str(req.pose_file) if req.pose_file else None, "seed": req.seed,
         "estimate": report.estimate_dict(estimate),
@@ -139,7 +147,7 @@ def run_calibrate(req: CalibrateRequest) -> CalibrationOutcome:
     destination = req.output if req.output is not None else req.out / "tool.toml"
     rep["tool_file"] = str(destination)
     rep["report_file"] = str(req.out / "report.json")
-    header = (f"Tool file written by `hg calibrate` on {rep['created'][:19]} UTC ({kind} model, "
+    header = (f"Tool file written by `hg calibrate` on {created[:19]} UTC ({kind} model, "
               f"{len(measurements)} poses, wrench source {req.wrench}).\n"
               "Identified: " + ("force_bias, torque_bias" if kind == "bias" else
                                 "mass, com" + (", force_bias, torque_bias" if kind == "wrench"
@@ -147,6 +155,13 @@ def run_calibrate(req: CalibrateRequest) -> CalibrationOutcome:
               f"{rep['report_file']}.")
     toolfile.write_tool_file(tool, destination, header)
     text = report.format_report(rep)
+    if req.viz is not None:
+        if kind != "joint":
+            res = np.array([m.wrench_mean for m in measurements]) - payload.tool_wrench_in_sensor(
+                gravity, tool.mass, np.asarray(tool.com), np.asarray(tool.force_bias),
+                np.asarray(tool.torque_bias))
+            req.viz.residuals(res[:, :3], res[:, 3:])
+        req.viz.report("```\n" + text + "\n```")
     (req.out / "report.json").write_text(json.dumps(rep, indent=2, default=str) + "\n",
                                          encoding="utf-8")
     (req.out / "report.txt").write_text(text + "\n", encoding="utf-8")

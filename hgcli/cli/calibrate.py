@@ -4,10 +4,15 @@ from __future__ import annotations
 
 import datetime as _dt
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import typer
 
 from hgcli.cli import common
+from hgcli.viz import options as rerun_options
+
+if TYPE_CHECKING:
+    from hgcli.calibration.run import CalibrateRequest
 
 
 def register(app: typer.Typer) -> None:
@@ -15,82 +20,128 @@ def register(app: typer.Typer) -> None:
     app.command(name="calibrate")(calibrate)
 
 
+TOOL = typer.Option(
+    "default", "--tool",
+    help="The tool as mounted (configs/tools/ name or .toml file): its sensor pose, TCP and "
+         "grip are used; mass and centre of mass are identified (known with --bias-only).")
+POSES = typer.Option(
+    None, "--poses",
+    help="Pose set TOML (pose tables with q_deg, rpy_deg or gravity; docs/calibration.md); "
+         "default: 12 gravity directions around where the robot is.")
+BIAS_ONLY = typer.Option(
+    False, "--bias-only",
+    help="Re-estimate only the sensor bias f0, tau0 (two poses) with the tool's known mass "
+         "and centre of mass: the drift before each session.")
+OUTPUT = typer.Option(
+    None, "--output",
+    help="Tool file to write (replaced atomically after a successful fit); default "
+         "RUN/tool.toml.")
+MODEL = typer.Option(
+    "auto", "--model",
+    help="wrench (10-parameter model of F/T readings), joint (joint-space model of joint "
+         "torques) or auto (joint for --wrench joint-torque).")
+SETTLE = typer.Option(1.5, "--settle", min=0.0, help="Wait at each pose [s].")
+AVERAGE = typer.Option(1.0, "--average", min=0.001, help="Sampling per pose [s].")
+SPEED = typer.Option(0.3, "--speed", min=0.01, max=1.0,
+                     help="Joint speed as a fraction of each joint's maximum.")
+ACCELERATION = typer.Option(1.0, "--acceleration", min=0.01,
+                            help="Joint acceleration limit [rad/s^2].")
+MARGIN = typer.Option(10.0, "--margin", min=0.0,
+                      help="Required distance from every joint limit [deg].")
+OPERATOR = typer.Option(
+    None, "--operator",
+    help="Simulated operator scenario (sim only; configs/scenarios/ name or file); default "
+         "none: nobody touches the tool.")
+OUT = typer.Option(
+    None, "--out", "-o",
+    help="Run folder for report.json and report.txt; default runs/<date-time>-calibrate "
+         "(created only when the calibration succeeds).")
+
+
 def calibrate(
     robot: str = common.ROBOT,
     wrench: str = common.WRENCH,
-    tool: str = typer.Option(
-        "default", "--tool",
-        help="The tool as mounted (configs/tools/ name or .toml file): its sensor pose, TCP and "
-             "grip are used; mass and centre of mass are identified (known with --bias-only)."),
-    poses: Path = typer.Option(
-        None, "--poses",
-        help="Pose set TOML ([[pose]] with q_deg, rpy_deg or gravity; docs/calibration.md); "
-             "default: 12 gravity directions around where the robot is."),
-    bias_only: bool = typer.Option(
-        False, "--bias-only",
-        help="Re-estimate only the sensor bias f0, tau0 (two poses) with the tool's known mass "
-             "and centre of mass: the drift before each session."),
-    output: Path = typer.Option(
-        None, "--output",
-        help="Tool file to write (replaced atomically after a successful fit); default "
-             "RUN/tool.toml."),
-    model: str = typer.Option(
-        "auto", "--model",
-        help="wrench (10-parameter model of F/T readings), joint (joint-space model of joint "
-             "torques) or auto (joint for --wrench joint-torque)."),
-    settle: float = typer.Option(1.5, "--settle", min=0.0, help="Wait at each pose [s]."),
-    average: float = typer.Option(1.0, "--average", min=0.001, help="Sampling per pose [s]."),
-    speed: float = typer.Option(0.3, "--speed", min=0.01, max=1.0,
-                                help="Joint speed as a fraction of each joint's maximum."),
-    acceleration: float = typer.Option(1.0, "--acceleration", min=0.01,
-                                       help="Joint acceleration limit [rad/s^2]."),
-    margin: float = typer.Option(10.0, "--margin", min=0.0,
-                                 help="Required distance from every joint limit [deg]."),
-    operator: str = typer.Option(
-        None, "--operator",
-        help="Simulated operator scenario (sim only; configs/scenarios/ name or file); default "
-             "none: nobody touches the tool."),
+    tool: str = TOOL,
+    poses: Path = POSES,
+    bias_only: bool = BIAS_ONLY,
+    output: Path = OUTPUT,
+    model: str = MODEL,
+    settle: float = SETTLE,
+    average: float = AVERAGE,
+    speed: float = SPEED,
+    acceleration: float = ACCELERATION,
+    margin: float = MARGIN,
+    operator: str = OPERATOR,
     robot_config: Path = common.ROBOT_CONFIG,
     wrench_config: Path = common.WRENCH_CONFIG,
-    out: Path = typer.Option(
-        None, "--out", "-o",
-        help="Run folder for report.json and report.txt; default runs/<date-time>-calibrate "
-             "(created only when the calibration succeeds)."),
+    out: Path = OUT,
     seed: int = common.SEED,
+    rerun: rerun_options.RerunMode = rerun_options.MODE,
+    rerun_file: Path = rerun_options.FILE,
+    rerun_url: str = rerun_options.URL,
 ) -> None:
-    """Move the robot through poses, average the wrench at rest, and identify the tool.
+    """Identify the tool's mass, centre of mass and the sensor bias.
 
-    Prints and saves the report (mass, centre of mass, f0, tau0 with uncertainties, residual
-    RMS, condition number) and writes the tool file `hg guide --tool` reads. Refuses, with
-    nothing written, an unreachable or ill-conditioned pose set and residuals that show the tool
-    was touched or moving.
+    Moves the robot through poses, averages the wrench at rest, fits, prints and saves the
+    report and writes the tool file that `hg guide --tool` reads.
+
+    Refuses, with nothing written, an unreachable or ill-conditioned pose set and residuals
+    that show the tool was touched or moving.
+
+    --rerun shows the poses, the motion, the averaged wrenches and the residuals; without a
+    display, auto is off; --rerun save keeps RUN/rerun.rrd, also of a refused calibration.
     """
     from hgcli import session
     from hgcli.calibration.fit import AcceptanceLimits
     from hgcli.calibration.procedure import MotionSettings
     from hgcli.calibration.run import CalibrateRequest, run_calibrate
     from hgcli.config import resolve
-    from hgcli.errors import ConfigError
+    from hgcli.errors import ConfigError, HgError
 
     if model not in ("auto", "wrench", "joint"):
         raise ConfigError("--model", [f"{model!r}: use auto, wrench or joint"])
     scenario = None
     if operator is not None and operator.lower() != "none":
         scenario = resolve("scenarios", operator)
-    with _ProgressBar() as bar:
-        req = CalibrateRequest(
-            robot=robot, wrench=wrench, tool=session.load_tool(tool),
-            out=out if out is not None else _default_run_dir(), output=output,
-            pose_file=poses, bias_only=bias_only, model=model,  # type: ignore[arg-type]
-            robot_options=session.options_from(robot_config),
-            wrench_options=session.options_from(wrench_config), seed=seed,
-            margin_deg=margin, scenario=scenario,
-            motion=MotionSettings(speed_fraction=speed, max_acceleration=acceleration,
-                                  settle_s=settle, average_s=average),
-            limits=AcceptanceLimits(), progress=bar.update,
-        )
-        outcome = run_calibrate(req)
+    run_dir = out if out is not None else _default_run_dir()
+    viz_options = rerun_options.RerunOptions.from_cli(rerun, rerun_file, rerun_url)
+    if viz_options.mode is rerun_options.RerunMode.AUTO and not rerun_options.display_available():
+        viz_options = rerun_options.RerunOptions(rerun_options.RerunMode.OFF)
+    req = CalibrateRequest(
+        robot=robot, wrench=wrench, tool=session.load_tool(tool), out=run_dir, output=output,
+        pose_file=poses, bias_only=bias_only, model=model,  # type: ignore[arg-type]
+        robot_options=session.options_from(robot_config),
+        wrench_options=session.options_from(wrench_config), seed=seed,
+        margin_deg=margin, scenario=scenario,
+        motion=MotionSettings(speed_fraction=speed, max_acceleration=acceleration,
+                              settle_s=settle, average_s=average),
+        limits=AcceptanceLimits(),
+    )
+    viz = _open_viz(viz_options, req)
+    try:
+        with _ProgressBar() as bar:
+            req.progress = bar.update
+            req.viz = viz
+            outcome = run_calibrate(req)
+    except HgError as err:
+        if viz is not None:
+            viz.report(f"**refused**: {err}")
+        raise
+    finally:
+        if viz is not None:
+            viz.close()
     typer.echo(outcome.text)
+
+
+def _open_viz(options: rerun_options.RerunOptions, req: CalibrateRequest) -> Any:
+    """The rerun view of the calibration, or None (``--rerun off``)."""
+    if not options.enabled:
+        return None
+    from hgcli.viz.calibration import open_calibration
+
+    if options.resolved_mode() is rerun_options.RerunMode.SAVE and options.file is None:
+        req.out.mkdir(parents=True, exist_ok=True)  # the .rrd goes into the run folder
+    return open_calibration(options, req.out, req.tool, f"calibrate {req.out.name}")
 
 
 def _default_run_dir() -> Path:

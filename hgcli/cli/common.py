@@ -15,8 +15,22 @@ TOOL = typer.Option("default", "--tool",
                     help="Tool config: a name under configs/tools/ or a .toml file.")
 ROBOT_CONFIG = typer.Option(None, "--robot-config", help="TOML file of robot plugin options.")
 WRENCH_CONFIG = typer.Option(None, "--wrench-config", help="TOML file of wrench plugin options.")
+NETFT_HOST = typer.Option(
+    None, "--netft-host",
+    help="Address of the Net F/T sensor (--wrench netft); a loopback address on the simulator "
+         "serves a simulated sensor fed by its flange sensor (docs/netft.md).")
 OUT = typer.Option(None, "--out", "-o", help="Run folder; default runs/<date-time>-<command>.")
 SEED = typer.Option(0, "--seed", help="Seed of simulated noise and operator.")
+
+
+def wrench_options(wrench_config: Path | None, netft_host: str | None) -> dict:
+    """The wrench plugin's options: the --wrench-config file, then --netft-host over it."""
+    from hgcli.session import options_from
+
+    options = options_from(wrench_config)
+    if netft_host is not None:
+        options["host"] = netft_host
+    return options
 
 
 def run_dir(out: Path | None, command: str) -> Path:

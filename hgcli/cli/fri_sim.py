@@ -59,6 +59,9 @@ def fri_sim(
                                 help="TOML of the simulated controller's options "
                                      "(docs/fri.md); command-line options override it."),
     duration: float = typer.Option(None, "--duration", help="Stop after this long [s]."),
+    realtime_priority: int = typer.Option(
+        None, "--realtime-priority", help="Run SCHED_FIFO at this priority (1-99; Linux, "
+                                          "needs CAP_SYS_NICE)."),
     stats_json: Path = typer.Option(None, "--stats-json",
                                     help="Write the controller's statistics here."),
     seed: int = common.SEED,
@@ -81,7 +84,7 @@ def fri_sim(
         "fri_version": fri_version, "client_command_mode": client_command_mode,
         "control_mode": control_mode, "loss": loss, "answer_loss": answer_loss,
         "delay_ms": delay, "reorder": reorder, "overlay_duration_s": overlay_duration,
-        "overlays": overlays,
+        "overlays": overlays, "realtime_priority": realtime_priority,
     }
     data.update({k: v for k, v in overrides.items() if v is not None})
     data.setdefault("seed", seed)

@@ -45,6 +45,7 @@ def guide(
                                        "when the terminal is interactive)."),
     robot_config: Path = common.ROBOT_CONFIG,
     wrench_config: Path = common.WRENCH_CONFIG,
+    netft_host: str = common.NETFT_HOST,
     out: Path = common.OUT,
     seed: int = common.SEED,
     rerun: rerun_options.RerunMode = rerun_options.MODE,
@@ -67,11 +68,12 @@ def guide(
     if viewer:
         robot_options["viewer"] = True
     viz_options = rerun_options.RerunOptions.from_cli(rerun, rerun_file, rerun_url)
+    wrench_options = common.wrench_options(wrench_config, netft_host)
     run = common.run_dir(out, "guide")
     req = GuideRequest(
         robot=robot, wrench=wrench, tool=session.load_tool(tool), guide=guide_cfg,
         scenario=scenario, duration=duration, robot_options=robot_options,
-        wrench_options=session.options_from(wrench_config), out=run,
+        wrench_options=wrench_options, out=run,
         seed=seed, waypoints=waypoints or run / "waypoints.toml", dwell=dwell or None,
         keys=sys.stdin.isatty() if keys is None else keys,
     )

@@ -58,6 +58,7 @@ def netft_sim(
     --wrench netft` with host 127.0.0.1: the netft source then serves this simulated sensor
     itself, fed by the simulation (docs/netft.md).
     """
+    import numpy as np
     from hg_netft.sim import SimSensorConfig, SimulatedSensor
 
     from hgcli import session
@@ -80,7 +81,7 @@ def netft_sim(
     if faults:
         data["faults"] = faults
     cfg = validate(SimSensorConfig, data, str(config) if config else "netft-sim options")
-    reading = Wrench.from_array(_vector(force, "--force") + _vector(torque, "--torque"))
+    reading = Wrench(np.array(_vector(force, "--force")), np.array(_vector(torque, "--torque")))
     try:
         sensor = SimulatedSensor(cfg, host=host, port=port, http_port=http_port, seed=seed)
     except OSError as err:

@@ -253,9 +253,11 @@ def step(
     hand = compensation.hand_wrench_in_sensor(wrench_in_sensor, kin.R_base_sensor, params.tool)
     at_grip = shift_moment(hand, params.grip_in_sensor)
     force_base = compensation.to_base(kin.R_base_sensor, at_grip.force)
-    lin_mask, ang_mask = _mask_matrix(params, kin.R_base_tcp)
-    force_base = lin_mask @ force_base
-    moment_sensor = kin.R_base_sensor.T @ (ang_mask @ (kin.R_base_sensor @ at_grip.torque))
+    moment_sensor = at_grip.torque
+    if params.R_base_user is not None or not params.axis_mask.all():
+        lin_mask, ang_mask = _mask_matrix(params, kin.R_base_tcp)
+        force_base = lin_mask @ force_base
+        moment_sensor = kin.R_base_sensor.T @ (ang_mask @ (kin.R_base_sensor @ moment_sensor))
 
     # 3: motion groups.
     trans, rot, pending, pending_rot = select_motion(force_base, moment_sensor,
@@ -301,26 +303,25 @@ def step(
     # At rest the filter is slower still, so sensor noise does not jitter a held pose.
     q_command = q_cmd
     ff = state.ff_wrench
+    translating, rotating = bool(v.any()), bool(w.any())
+    moving = translating or rotating
     if params.joint_stiffness is not None:
         w_now = _unbiased(wrench_in_sensor, params)
-        moving = bool(np.any(v) or np.any(w))
         cutoff = params.feedforward_cutoff_hz if moving else params.feedforward_rest_cutoff_hz
         alpha = 1.0 - np.exp(-2.0 * np.pi * cutoff * dt)
         ff = w_now if ff is None else ff + alpha * (w_now - ff)
         q_command = q_cmd - deflection(kin, ff, params.joint_stiffness)
 
-    new_state = replace(state, q_cmd=q_cmd, p_ref=p_ref, R_ref=R_ref,
-                        twist=np.concatenate([v * scale, w * scale]),
-                        axis=trans.axis if np.any(v) else groups.NO_AXIS,
-                        rotation=rot.group if np.any(w) else groups.Rotation.NONE,
-                        ff_wrench=ff, pending=pending, pending_rotation=pending_rot,
-                        sigma=sol.sigma_min)
+    axis = trans.axis if translating else groups.NO_AXIS
+    rotation = rot.group if rotating else groups.Rotation.NONE
+    new_state = ControlState(
+        q_cmd=q_cmd, p_ref=p_ref, R_ref=R_ref, twist=np.concatenate([v * scale, w * scale]),
+        axis=axis, rotation=rotation, ff_wrench=ff, q_rest=state.q_rest, pending=pending,
+        pending_rotation=pending_rot, sigma=sol.sigma_min)
     return StepResult(
         state=new_state, q_command=q_command, hand_in_sensor=hand,
         force_cmd_base=trans.force, moment_cmd_base=rot.moment,
-        twist=Twist(twist[:3] * scale, twist[3:] * scale),
-        axis=trans.axis if np.any(v) else groups.NO_AXIS,
-        rotation=rot.group if np.any(w) else groups.Rotation.NONE,
+        twist=Twist(twist[:3] * scale, twist[3:] * scale), axis=axis, rotation=rotation,
         sigma_min=sol.sigma_min, damping=sol.damping, speed_scale=scale,
     )
 

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import errno
 import logging
+import os
 import queue
 import select
 import socket
@@ -94,6 +95,9 @@ class ControllerSimConfig(Strict):
     overlay_type: Literal["joint", "cartesian"] = "joint"
     operation_mode: Literal["T1", "T2", "AUT"] = "T1"
     quality: QualityPolicy = QualityPolicy()
+    abort_on_quality: bool = Field(
+        True, description="False (measurements): always report EXCELLENT and only count the "
+                          "commanding cycles the policy rates below GOOD")
     overlay_start_s: float | None = Field(
         0.2, ge=0.0, description="time in MONITORING_READY before the overlay starts by "
                                  "itself [s]; None: only on request")
@@ -118,6 +122,9 @@ class ControllerSimConfig(Strict):
     external_torque: list[float] = Field([0.0] * 7, min_length=7, max_length=7,
                                          description="kinematic backend: [N m]")
     torque_noise: float = Field(0.0, ge=0.0, description="kinematic backend: std [N m]")
+    realtime_priority: int | None = Field(
+        None, ge=1, le=99, description="run the controller thread SCHED_FIFO at this priority "
+                                       "(Linux; needs CAP_SYS_NICE or an rtprio limit)")
     seed: int = 0
 
     @field_validator("host", "client_host")
@@ -149,7 +156,8 @@ class SimStats:
         COMMANDING_WAIT. commands: joint targets applied in COMMANDING_ACTIVE.
         missing_commands: answers in COMMANDING_ACTIVE without a joint target.
         max_gap_cycles: longest run of COMMANDING_ACTIVE send cycles without a new target.
-        min_quality_commanding: lowest quality sent while commanding. rejected: the reason a
+        min_quality_commanding: lowest quality sent while commanding. below_good_cycles:
+        commanding cycles the quality policy rated below GOOD. rejected: the reason a
         target ended the overlay, if one did. transitions: the session's state changes.
         latency: answer latency (message sent -> answer received) [s].
     """
@@ -173,6 +181,7 @@ class SimStats:
     max_gap_cycles: int = 0
     active_cycles: int = 0
     min_quality_commanding: Quality | None = None
+    below_good_cycles: int = 0
     rejected: str | None = None
     transitions: list[Transition] = field(default_factory=list)
     latency: LatencyHistogram = field(default_factory=LatencyHistogram)
@@ -188,6 +197,7 @@ class SimStats:
             "active_cycles": self.active_cycles,
             "min_quality_commanding": (None if self.min_quality_commanding is None
                                        else self.min_quality_commanding.name),
+            "below_good_cycles": self.below_good_cycles,
             "rejected": self.rejected,
             "transitions": [f"{t.cycle}: {t.previous.name}->{t.state.name} ({t.reason})"
                             for t in self.transitions],
@@ -362,6 +372,12 @@ class ControllerSim:
         self.open()
         self._stop.clear()
         self.done.clear()
+        if self.cfg.realtime_priority is not None:
+            try:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.cfg.realtime_priority))
+            except (AttributeError, OSError) as err:
+                raise HgError(f"fri-sim: realtime_priority {self.cfg.realtime_priority}: "
+                              f"{getattr(err, 'strerror', None) or err}") from err
         try:
             self._loop(duration_s)
         finally:
@@ -389,7 +405,7 @@ class ControllerSim:
         self._sent_seq = np.full(_RING, -1, dtype=np.int64)
         self._delayed: list[tuple[float, bytes]] = []
         self._held: bytes | None = None
-        wall0 = time.time()
+        wall0_ns = time.time_ns()
         t_start = time.perf_counter()
         t_next = t_start
         reported = Quality.POOR
@@ -413,6 +429,10 @@ class ControllerSim:
                 self._hold = self._target.copy()
                 self._from, self._to, self._step_i = self._hold.copy(), self._hold.copy(), N
             quality = self.meter.quality
+            if state.commanding and quality < Quality.GOOD:
+                st.below_good_cycles += 1
+            if not self.cfg.abort_on_quality:
+                quality = Quality.EXCELLENT
             if self._forced is not None:
                 quality, left = self._forced
                 self._forced = (quality, left - 1) if left > 1 else None
@@ -431,7 +451,7 @@ class ControllerSim:
             if state.commanding:
                 low = st.min_quality_commanding
                 st.min_quality_commanding = quality if low is None else min(low, quality)
-            msg = self._compose(k, state, quality, bs, wall0)
+            msg = self._compose(k, state, quality, bs, wall0_ns)
             self._emit(encode_monitoring(msg, self.framing), k)
             reported = quality
             st.cycles = k + 1
@@ -448,11 +468,10 @@ class ControllerSim:
             k += 1
 
     def _compose(self, k: int, state: SessionState, quality: Quality, bs: BackendState,
-                 wall0: float) -> Monitoring:
+                 wall0_ns: int) -> Monitoring:
         cfg = self.cfg
         sign = float(cfg.torque_sign)
-        stamp = wall0 + k * self.period_s
-        sec = int(stamp)
+        sec, nanosec = divmod(wall0_ns + k * cfg.send_period_ms * 1_000_000, 1_000_000_000)
         ipo = None
         if state.commanding:
             ipo = IpoData(q_ipo=self._hold, client_command_mode=self._client_command_mode,
@@ -469,7 +488,7 @@ class ControllerSim:
             q_measured=bs.q, tau_measured=sign * bs.tau_measured,
             q_commanded=self._target if cfg.fri_version.startswith("1.") else None,
             tau_commanded=np.zeros(7), tau_external=sign * bs.tau_external,
-            timestamp=(sec, int((stamp - sec) * 1e9)), ipo=ipo,
+            timestamp=(sec, nanosec), ipo=ipo,
         )
 
     # -- sending -------------------------------------------------------------------------------

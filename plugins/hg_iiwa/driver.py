@@ -172,6 +172,10 @@ class IiwaDriver(RobotDriver):
         log.info("FRI session with %s:%d: %s, framing %s", *self._transport.peer,
                  self._carry[0].state.name, self._framing.value if self._framing else "?")
 
+    def close(self) -> None:
+        super().close()
+        self._transport.close()  # also a socket bound by bind() but never opened
+
     def _close(self) -> None:
         self._transport.close()
         self._restore_priority()
@@ -207,6 +211,8 @@ class IiwaDriver(RobotDriver):
 
     # -- driver interface -------------------------------------------------------------------
     def read(self) -> RobotState:
+        if not self.is_open:
+            raise DriverError("iiwa: read() before open()")
         if self._ended is not None:
             raise DriverError(self._ended)
         if self._pending is not None:  # the loop did not command the last tick: hold

@@ -130,8 +130,8 @@ class Scale:
                 raise CalibrationXmlError(f"{self.source}: {name} must be a positive number, "
                                           f"got {value!r}")
         # Fail on an unknown unit when the scale is made, not on the first record.
-        force_factor(self.force_units, f"{self.source}: force unit")
-        torque_factor(self.torque_units, f"{self.source}: torque unit")
+        force_factor(self.force_units, f"{self.source}: scfgfu")
+        torque_factor(self.torque_units, f"{self.source}: scfgtu")
 
     @property
     def newtons_per_count(self) -> float:

@@ -14,18 +14,16 @@ from pydantic import Field
 from hg_netft.codec import RECORD_SIZE
 from hgcli.config import Strict
 
-_P = {"ge": 0.0, "le": 1.0}
-
 
 class SimFaults(Strict):
     """Faults of the simulated sensor (all off by default)."""
 
-    drop: float = Field(0.0, **_P, description="probability a datagram is not sent")
-    duplicate: float = Field(0.0, **_P, description="probability a datagram is sent twice")
-    reorder: float = Field(0.0, **_P, description="probability a datagram is held back and sent "
-                                                  "after the next one")
-    truncate: float = Field(0.0, **_P, description="probability a datagram is cut short")
-    oversize: float = Field(0.0, **_P, description="probability bytes are appended to a datagram")
+    drop: float = Field(0.0, ge=0.0, le=1.0, description="probability a datagram is lost")
+    duplicate: float = Field(0.0, ge=0.0, le=1.0, description="probability it is sent twice")
+    reorder: float = Field(0.0, ge=0.0, le=1.0,
+                           description="probability it is held back and sent after the next one")
+    truncate: float = Field(0.0, ge=0.0, le=1.0, description="probability it is cut short")
+    oversize: float = Field(0.0, ge=0.0, le=1.0, description="probability bytes are appended")
     status: int = Field(0, ge=0, lt=1 << 32, description="status bits set in records")
     status_after: int = Field(0, ge=0, description="records before the status bits appear")
     stall_after: int | None = Field(None, ge=0, description="records after which ft_sequence "

@@ -117,8 +117,12 @@ class SimulatedSensor:
         self.sent_datagrams = 0
         self.http_requests = 0
         self._udp = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self._udp.bind((host, port))
-        self._http = ThreadingHTTPServer((host, http_port), _handler(self))
+        try:
+            self._udp.bind((host, port))
+            self._http = ThreadingHTTPServer((host, http_port), _handler(self))
+        except OSError:
+            self._udp.close()
+            raise
         self._http.daemon_threads = True
 
     # -- life cycle ---------------------------------------------------------------------------
@@ -143,7 +147,8 @@ class SimulatedSensor:
 
     def close(self) -> None:
         self._stop.set()
-        self._http.shutdown()
+        if self._threads:  # shutdown() waits for serve_forever(): only if it was started
+            self._http.shutdown()
         for t in self._threads:
             t.join(timeout=2.0)
         self._http.server_close()
@@ -194,9 +199,9 @@ class SimulatedSensor:
                 data, addr = self._udp.recvfrom(2048)
             except OSError:
                 return  # closed
-            self.handle(data, (addr[0], addr[1]))
+            self._handle(data, (addr[0], addr[1]))
 
-    def handle(self, data: bytes, addr: tuple[str, int]) -> None:
+    def _handle(self, data: bytes, addr: tuple[str, int]) -> None:
         """Act on one datagram received from ``addr``."""
         request = decode_request(data)
         if request is None:

@@ -82,7 +82,7 @@ class NetFTConfig(Strict):
     simulate: Literal["auto", "embedded", "off"] = Field(
         "auto", description="embedded: serve a simulated sensor fed by the robot's flange "
                             "sensor; auto: embedded when host is loopback and the robot has one")
-    sim: SimSensorConfig = Field(SimSensorConfig(), description="the embedded simulated sensor")
+    sim: SimSensorConfig = SimSensorConfig()  # the embedded simulated sensor
 
 
 class NoSensorError(WrenchSourceError):
@@ -195,6 +195,16 @@ class NetFTSource(WrenchSource):
                                         f"loopback; host is {self.cfg.host!r} (use 127.0.0.1)")
             return True
         return has_sensor and _is_loopback(self.cfg.host)
+
+    @property
+    def last_record(self) -> Record | None:
+        """The newest record used (its sequence numbers, status and counts)."""
+        return self._last
+
+    @property
+    def local_address(self) -> tuple[str, int] | None:
+        """The source's own UDP address, where the sensor sends; None before bind."""
+        return self._sock.local_address if self._sock is not None else None
 
     # -- reading ------------------------------------------------------------------------------
     def read(self, state: RobotState, kin: KinematicsSnapshot) -> WrenchSample:

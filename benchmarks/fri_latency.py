@@ -1,0 +1,218 @@
+"""FRI answer latency on loopback: the `iiwa` driver with the full control step vs `hg fri-sim`.
+
+The simulated controller runs as its own process (``hg fri-sim``, MuJoCo and a simulated
+operator by default) and sends every ``--send-period`` ms; this process runs ``hg guide``'s
+loop (``hgcli.guiding.run_guide``: robot `iiwa`, wrench `joint-torque`, recording) for
+``--duration`` seconds of controller time. Reported:
+
+- client answer latency: from the return of ``recvfrom`` with a monitoring message to the
+  hand-over of its answer to ``sendto`` (the full control step in between), p50, p99, p99.9,
+  max, and late answers (longer than one send period);
+- the controller's view: answers later than one command period, missed command cycles,
+  round-trip time (its ``sendto`` to its receipt of the answer);
+- the FRI client's own cost without the control step and without sockets (``read`` +
+  ``command`` on a recorded datagram).
+
+The controller measures only (``abort_on_quality = false``): it reports EXCELLENT whatever the
+client does and counts the commanding cycles its quality policy would have rated below GOOD,
+so that one run gives the whole distribution.
+
+Usage (from the repository root):
+    .venv/bin/python benchmarks/fri_latency.py                       # 1 ms, 60 s
+    .venv/bin/python benchmarks/fri_latency.py --realtime-priority 50  # both SCHED_FIFO
+    .venv/bin/python benchmarks/fri_latency.py --send-period 5 --duration 20 --json out.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hgcli import session
+from hgcli.cli.common import default_guide_config
+from hgcli.guiding import GuideRequest, run_guide
+from hg_iiwa.codec import Framing, encode_monitoring
+from hg_iiwa.driver import IiwaDriver
+from hg_iiwa.messages import (
+    ClientCommandMode,
+    ControlMode,
+    IpoData,
+    Monitoring,
+    OverlayType,
+    Quality,
+    SessionState,
+)
+from hgcli.plugin_api import PluginContext
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class _Replay:
+    """A transport that returns one datagram forever and swallows answers."""
+
+    def __init__(self, datagrams: list[bytes]) -> None:
+        self.datagrams = datagrams
+        self.i = 0
+        self.peer = ("127.0.0.1", 30200)
+        self.foreign = 0
+        self.received = 0
+        self.last_foreign = None
+
+    def open(self) -> tuple[str, int]:
+        return ("127.0.0.1", 30200)
+
+    def close(self) -> None:
+        pass
+
+    @property
+    def address(self) -> tuple[str, int]:
+        return ("127.0.0.1", 30200)
+
+    def receive(self, timeout_s: float) -> tuple[bytes, float] | None:
+        if timeout_s == 0.0:
+            return None  # nothing else queued
+        d = self.datagrams[min(self.i, len(self.datagrams) - 1)]
+        self.i += 1
+        return d, time.perf_counter()
+
+    def send(self, datagram: bytes) -> float:
+        return time.perf_counter()
+
+
+def client_overhead_us(ticks: int = 20000) -> dict[str, float]:
+    """read() + command() of the driver on recorded datagrams: no socket, no control step."""
+    q = np.deg2rad([0.0, 30.0, 0.0, -90.0, 0.0, 60.0, 0.0])
+
+    def message(seq: int, state: SessionState) -> bytes:
+        ipo = IpoData(q, ClientCommandMode.POSITION, OverlayType.JOINT, 1.0)
+        return encode_monitoring(Monitoring(
+            sequence=seq, reflected_sequence=seq, session_state=state, quality=Quality.EXCELLENT,
+            send_period_ms=1, receive_multiplier=1, control_mode=ControlMode.POSITION_CONTROLMODE,
+            q_measured=q, tau_measured=q, q_commanded=q, tau_commanded=q, tau_external=q,
+            timestamp=divmod(seq * 1_000_000, 1_000_000_000), ipo=ipo), Framing.RAW)
+
+    datagrams = [message(0, SessionState.COMMANDING_WAIT)]
+    datagrams += [message(i, SessionState.COMMANDING_ACTIVE) for i in range(1, ticks + 2)]
+    ctx = PluginContext(tool=session.load_tool("default"), period=0.001)
+    drv = IiwaDriver.from_options({}, ctx)
+    drv._transport = _Replay(datagrams)  # type: ignore[assignment]
+    with drv:
+        durations = np.empty(ticks)
+        for i in range(ticks):
+            t = time.perf_counter()
+            s = drv.read()
+            drv.command(s.q_commanded)
+            durations[i] = time.perf_counter() - t
+    d = durations * 1e6
+    return {"p50": float(np.median(d)), "p99": float(np.percentile(d, 99)),
+            "p99.9": float(np.percentile(d, 99.9)), "max": float(d.max())}
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--send-period", type=int, default=1, help="[ms]")
+    p.add_argument("--duration", type=float, default=60.0, help="controller time [s]")
+    p.add_argument("--operator", default="back-and-forth", help="scenario of hg fri-sim")
+    p.add_argument("--backend", default="mujoco", choices=["mujoco", "kinematic"])
+    p.add_argument("--realtime-priority", type=int, default=None,
+                   help="SCHED_FIFO priority of both processes (needs CAP_SYS_NICE)")
+    p.add_argument("--out", type=Path, default=None, help="run folder (default: temporary)")
+    p.add_argument("--json", type=Path, default=None, help="write the numbers here")
+    args = p.parse_args(argv)
+
+    root = Path(__file__).resolve().parent.parent
+    out = args.out or Path(tempfile.mkdtemp(prefix="fri-latency-"))
+    out.mkdir(parents=True, exist_ok=True)
+    sim_port, client_port = free_port(), free_port()
+    sim_cfg = out / "fri-sim.toml"
+    sim_cfg.write_text("abort_on_quality = false\noverlay_start_s = 0.2\n"
+                       f"overlay_duration_s = {args.duration + 30.0}\n", encoding="utf-8")
+    stats_path = out / "fri-sim-stats.json"
+    cmd = [sys.executable, "-m", "hgcli.cli.main", "fri-sim", "--config", str(sim_cfg),
+           "--port", str(sim_port), "--client-port", str(client_port),
+           "--send-period", str(args.send_period), "--backend", args.backend,
+           "--stats-json", str(stats_path)]
+    if args.backend == "mujoco":
+        cmd += ["--operator", args.operator]
+    if args.realtime_priority is not None:
+        cmd += ["--realtime-priority", str(args.realtime_priority)]
+    sim = subprocess.Popen(cmd, cwd=root, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                           text=True)
+    rate = 1000.0 / args.send_period
+    options: dict[str, Any] = {"controller_port": sim_port, "client_port": client_port,
+                               "client_host": "127.0.0.1", "connect_timeout_s": 30.0}
+    if args.realtime_priority is not None:
+        options["realtime_priority"] = args.realtime_priority
+    req = GuideRequest(
+        robot="iiwa", wrench="joint-torque", tool=session.load_tool("default"),
+        guide=session.load_guide_config(default_guide_config("joint-torque"), {"rate_hz": rate}),
+        out=out / "guide", duration=args.duration, robot_options=options)
+    req.out.mkdir(exist_ok=True)
+    try:
+        summary = run_guide(req)
+    finally:
+        if sim.poll() is None:
+            os.kill(sim.pid, signal.SIGINT)  # the simulator writes its statistics and ends
+        log = sim.communicate(timeout=30)[0]
+    controller = json.loads(stats_path.read_text()) if stats_path.exists() else {}
+    robot = summary["status"]["robot"]
+    result = {
+        "send_period_ms": args.send_period, "duration_s": summary["duration_s"],
+        "ticks": summary["ticks"], "ended": summary["reason"],
+        "realtime_priority": args.realtime_priority, "backend": args.backend,
+        "operator": args.operator if args.backend == "mujoco" else None,
+        "client_answer_latency_us": robot["answer_latency_us"],
+        "client_late_answers": robot["late_answers"],
+        "client_superseded": robot["superseded"],
+        "tick_compute_median_us": summary["tick_compute_median_us"],
+        "tick_compute_p99_us": summary["tick_compute_p99_us"],
+        "controller": {k: controller.get(k) for k in (
+            "active_cycles", "commands", "on_time", "late", "missed_cycles",
+            "below_good_cycles", "max_gap_cycles", "overruns", "answer_latency_us")},
+        "client_overhead_us": client_overhead_us(),
+        "path_length_mm": summary["path_length_mm"],
+    }
+    lat = result["client_answer_latency_us"]
+    c = result["controller"]
+    print(f"FRI loopback, send period {args.send_period} ms, {result['duration_s']:.1f} s, "
+          f"{result['ticks']} ticks, real-time priority {args.realtime_priority}, "
+          f"robot {args.backend}" + (f" ({args.operator})" if args.backend == "mujoco" else ""))
+    print(f"  client answer latency [us]: p50 {lat['p50']:.0f}  p99 {lat['p99']:.0f}  "
+          f"p99.9 {lat['p99.9']:.0f}  max {lat['max']:.0f}; late (> {args.send_period} ms) "
+          f"{result['client_late_answers']} of {int(lat['count'])}; superseded "
+          f"{result['client_superseded']}")
+    print(f"  control tick compute [us]: median {result['tick_compute_median_us']:.0f}, "
+          f"p99 {result['tick_compute_p99_us']:.0f}")
+    if c.get("answer_latency_us"):
+        rt = c["answer_latency_us"]
+        print(f"  controller: {c['active_cycles']} commanding cycles, {c['commands']} targets, "
+              f"late answers {c['late']}, missed cycles {c['missed_cycles']}, rated below GOOD "
+              f"{c['below_good_cycles']}, longest gap {c['max_gap_cycles']} cycles; round trip "
+              f"[us] p50 {rt['p50']:.0f} p99 {rt['p99']:.0f} p99.9 {rt['p99.9']:.0f}")
+    o = result["client_overhead_us"]
+    print(f"  FRI client alone (no socket, no control step) [us]: p50 {o['p50']:.1f}  "
+          f"p99 {o['p99']:.1f}  p99.9 {o['p99.9']:.1f}")
+    if args.json:
+        args.json.write_text(json.dumps(result, indent=2, default=float) + "\n", encoding="utf-8")
+    if not c:
+        print(log, file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
