@@ -5,11 +5,12 @@ operator by default) and sends every ``--send-period`` ms; this process runs ``h
 loop (``hgcli.guiding.run_guide``: robot `iiwa`, wrench `joint-torque`, recording) for
 ``--duration`` seconds of controller time. Reported:
 
-- client answer latency: from the return of ``recvfrom`` with a monitoring message to the
-  hand-over of its answer to ``sendto`` (the full control step in between), p50, p99, p99.9,
-  max, and late answers (longer than one send period);
+- client answer latency: from the arrival of a monitoring message in the kernel (its
+  ``SO_TIMESTAMPNS`` stamp, so the time until the process wakes up counts) to the hand-over of
+  the answer to ``sendto``, with the full control step in between: p50, p99, p99.9, max, and
+  late answers (longer than one send period); also from the return of the receive call;
 - the controller's view: answers later than one command period, missed command cycles,
-  round-trip time (its ``sendto`` to its receipt of the answer);
+  round-trip time (its ``sendto`` to the kernel's arrival stamp of the answer);
 - the FRI client's own cost without the control step and without sockets (``read`` +
   ``command`` on a recorded datagram).
 
@@ -38,10 +39,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from hgcli import session
-from hgcli.cli.common import default_guide_config
-from hgcli.guiding import GuideRequest, run_guide
 from hg_iiwa.codec import Framing, encode_monitoring
 from hg_iiwa.driver import IiwaDriver
 from hg_iiwa.messages import (
@@ -53,6 +50,11 @@ from hg_iiwa.messages import (
     Quality,
     SessionState,
 )
+from hg_iiwa.transport import Datagram
+
+from hgcli import session
+from hgcli.cli.common import default_guide_config
+from hgcli.guiding import GuideRequest, run_guide
 from hgcli.plugin_api import PluginContext
 
 
@@ -83,15 +85,16 @@ class _Replay:
     def address(self) -> tuple[str, int]:
         return ("127.0.0.1", 30200)
 
-    def receive(self, timeout_s: float) -> tuple[bytes, float] | None:
+    def receive(self, timeout_s: float) -> Datagram | None:
         if timeout_s == 0.0:
             return None  # nothing else queued
         d = self.datagrams[min(self.i, len(self.datagrams) - 1)]
         self.i += 1
-        return d, time.perf_counter()
+        now = time.time_ns()
+        return Datagram(d, now, now)
 
-    def send(self, datagram: bytes) -> float:
-        return time.perf_counter()
+    def send(self, datagram: bytes) -> int:
+        return time.time_ns()
 
 
 def client_overhead_us(ticks: int = 20000) -> dict[str, float]:
@@ -177,13 +180,17 @@ def main(argv: list[str] | None = None) -> int:
         "realtime_priority": args.realtime_priority, "backend": args.backend,
         "operator": args.operator if args.backend == "mujoco" else None,
         "client_answer_latency_us": robot["answer_latency_us"],
+        "client_processing_latency_us": robot["processing_latency_us"],
         "client_late_answers": robot["late_answers"],
         "client_superseded": robot["superseded"],
         "tick_compute_median_us": summary["tick_compute_median_us"],
         "tick_compute_p99_us": summary["tick_compute_p99_us"],
-        "controller": {k: controller.get(k) for k in (
-            "active_cycles", "commands", "on_time", "late", "missed_cycles",
-            "below_good_cycles", "max_gap_cycles", "overruns", "answer_latency_us")},
+        "controller": {
+            **{k: controller.get(k) for k in ("commands", "on_time", "late", "unmatched",
+                                              "max_gap_cycles", "overruns",
+                                              "answer_latency_us")},
+            # up to the last answer: the silence after the client stopped is not counted
+            **controller.get("at_last_answer", {})},
         "client_overhead_us": client_overhead_us(),
         "path_length_mm": summary["path_length_mm"],
     }
@@ -196,6 +203,9 @@ def main(argv: list[str] | None = None) -> int:
           f"p99.9 {lat['p99.9']:.0f}  max {lat['max']:.0f}; late (> {args.send_period} ms) "
           f"{result['client_late_answers']} of {int(lat['count'])}; superseded "
           f"{result['client_superseded']}")
+    pro = result["client_processing_latency_us"]
+    print(f"  the same from the return of recvmsg [us]: p50 {pro['p50']:.0f}  p99 "
+          f"{pro['p99']:.0f}  p99.9 {pro['p99.9']:.0f}  max {pro['max']:.0f}")
     print(f"  control tick compute [us]: median {result['tick_compute_median_us']:.0f}, "
           f"p99 {result['tick_compute_p99_us']:.0f}")
     if c.get("answer_latency_us"):

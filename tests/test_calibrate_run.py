@@ -32,10 +32,21 @@ F0, T0 = np.array([0.8, -0.5, 1.2]), np.array([0.02, -0.01, 0.015])
 SIGMA = np.repeat([0.05, 0.002], 3)
 
 
+class ShakingRobot(MockRobot):
+    """A mock robot whose joints oscillate 1 mrad at 5 Hz about the command (never at rest)."""
+
+    def read(self):  # noqa: ANN201
+        s = super().read()
+        shake = 1e-3 * np.sin(2 * np.pi * 5.0 * s.time)
+        self._state = s._replace(q=s.q + shake)
+        return self._state
+
+
 class Rig:
     """Mock robot + scripted sensor that reads a physical tool; records what happened."""
 
     def __init__(self, physical: ToolConfig, seed: int = 0, sign: float = 1.0) -> None:
+        self.robot_class: type[MockRobot] = MockRobot
         self.physical = physical
         self.rng = np.random.default_rng(seed)
         self.sign = sign
@@ -56,7 +67,7 @@ class Rig:
         return w
 
     def make_plugins(self, robot_name, wrench_name, context, robot_options, wrench_options):
-        self.robot = MockRobot(MockRobotConfig(), context)
+        self.robot = self.robot_class(MockRobotConfig(), context)
         rig = self
 
         class Source(ScriptedWrenchSource):
@@ -90,6 +101,14 @@ def request(rig: Rig, tmp_path: Path, **kw) -> calibration_run.CalibrateRequest:
 
 def assert_nothing_written(tmp_path: Path) -> None:
     assert not (tmp_path / "run").exists()
+
+
+def assert_never_moved(robot: MockRobot | None) -> None:
+    """Nothing but the hold at the start pose while the poses were planned."""
+    if robot is not None:
+        home = np.deg2rad(MockRobotConfig().start_q_deg)
+        assert all(np.array_equal(q, home) for q in robot.commands)
+        assert len(robot.holds) == 1
 
 
 def test_full_calibration_identifies_the_tool_and_writes_the_file(rig: Rig, tmp_path: Path) -> None:
@@ -155,7 +174,7 @@ def test_unreachable_pose_file_refuses_before_moving(rig: Rig, tmp_path: Path) -
     with pytest.raises(UnreachablePoseError, match=r"pose 2 \(far away\)"):
         calibration_run.run_calibrate(request(rig, tmp_path,
                                               pose_file=DATA / "poses_unreachable.toml"))
-    assert rig.robot.commands == []
+    assert_never_moved(rig.robot)
     assert_nothing_written(tmp_path)
 
 
@@ -164,7 +183,7 @@ def test_one_direction_pose_file_refuses_before_moving(rig: Rig, tmp_path: Path)
                                                   "no pose has gravity near sensor"):
         calibration_run.run_calibrate(request(rig, tmp_path,
                                               pose_file=DATA / "poses_one_direction.toml"))
-    assert rig.robot.commands == []
+    assert_never_moved(rig.robot)
     assert_nothing_written(tmp_path)
 
 
@@ -174,11 +193,11 @@ def test_sensor_error_mid_way_holds_the_robot_and_writes_nothing(rig: Rig, tmp_p
                                                  "connection lost; the robot holds where it is"):
         calibration_run.run_calibrate(request(rig, tmp_path))
     robot = rig.robot
-    assert len(robot.holds) == 1
+    assert len(robot.holds) == 2  # at the start while planning, and when the sensor failed
     # Held at the command it had when the sensor failed, mid-move: it stopped where it was.
-    np.testing.assert_allclose(robot.holds[0], robot.commands[-2])
-    assert robot.commands[-1] is not robot.commands[-2]
-    np.testing.assert_allclose(robot.commands[-1], robot.holds[0])
+    np.testing.assert_allclose(robot.holds[-1], robot.commands[-2])
+    assert not np.allclose(robot.holds[-1], robot.holds[0])
+    np.testing.assert_allclose(robot.commands[-1], robot.holds[-1])
     assert_nothing_written(tmp_path)
 
 
@@ -187,7 +206,7 @@ def test_sensor_that_stops_streaming_is_noticed(rig: Rig, tmp_path: Path) -> Non
     with pytest.raises(CalibrationAborted, match=r"wrench source failed at pose .*: "
                                                  r"no (new|fresh) sample (for|in) 0\.\d+ s"):
         calibration_run.run_calibrate(request(rig, tmp_path))
-    assert len(rig.robot.holds) == 1
+    assert len(rig.robot.holds) == 2
     assert_nothing_written(tmp_path)
 
 
@@ -237,6 +256,15 @@ def test_push_fixed_in_the_base_frame_is_refused(monkeypatch, rig: Rig, tmp_path
     assert_nothing_written(tmp_path)
 
 
+def test_robot_not_at_rest_while_sampling_is_refused(rig: Rig, tmp_path: Path) -> None:
+    rig.robot_class = ShakingRobot
+    with pytest.raises(NotAtRestError, match=r"pose 1 \(tool down\): the robot moved while "
+                                             r"sampling \(joint speed up to 0\.0\d+ rad/s, "
+                                             r"allowed 0\.01\)"):
+        calibration_run.run_calibrate(request(rig, tmp_path))
+    assert_nothing_written(tmp_path)
+
+
 def test_opposite_sign_convention_is_refused(rig: Rig, tmp_path: Path) -> None:
     rig.sign = -1.0
     with pytest.raises(CalibrationError, match="mass .* is not positive"):
@@ -244,10 +272,18 @@ def test_opposite_sign_convention_is_refused(rig: Rig, tmp_path: Path) -> None:
     assert_nothing_written(tmp_path)
 
 
-def test_missing_output_folder_refuses_before_moving(rig: Rig, tmp_path: Path) -> None:
+def test_output_folder_is_made_but_an_impossible_one_refuses_before_moving(
+        rig: Rig, tmp_path: Path) -> None:
     from hgcli.errors import ConfigError
 
-    with pytest.raises(ConfigError, match="does not exist"):
-        calibration_run.run_calibrate(request(rig, tmp_path, output=tmp_path / "no" / "t.toml"))
-    assert rig.robot is None or rig.robot.commands == []
-    assert_nothing_written(tmp_path)
+    outcome = calibration_run.run_calibrate(request(rig, tmp_path,
+                                                    output=tmp_path / "new" / "t.toml"))
+    assert outcome.tool_file.exists()
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    rig.robot = None
+    with pytest.raises(ConfigError, match="a-file is not a writable folder"):
+        calibration_run.run_calibrate(request(rig, tmp_path / "second",
+                                              output=blocker / "t.toml"))
+    assert rig.robot is None  # refused before the plugins were even made
+    assert not (tmp_path / "second").exists()

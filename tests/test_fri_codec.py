@@ -10,9 +10,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
-
 from hg_iiwa import codec
 from hg_iiwa.codec import Framing, FriDecodeError
 from hg_iiwa.messages import (
@@ -31,6 +28,8 @@ from hg_iiwa.messages import (
     SafetyState,
     SessionState,
 )
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 FRAMINGS = list(Framing)
 u32 = st.integers(0, 2**32 - 1)
@@ -156,7 +155,8 @@ def _length_delimited(field: int, payload: bytes) -> bytes:
 
 
 def test_packed_joint_arrays_are_read() -> None:
-    base = _sample_monitoring(q_measured=None, ipo=None, session_state=SessionState.MONITORING_READY)
+    base = _sample_monitoring(q_measured=None, ipo=None,
+                              session_state=SessionState.MONITORING_READY)
     q = np.linspace(0.1, 0.7, 7)
     packed = _length_delimited(1, struct.pack("<7d", *q))  # JointValues.value, packed
     # monitorData (3) { measuredJointPosition (1) { packed values } }: appended fields merge.
@@ -315,7 +315,6 @@ def test_encoder_refuses_arrays_of_the_wrong_length() -> None:
 def test_generated_module_matches_the_proto(tmp_path: Path) -> None:
     pytest.importorskip("grpc_tools")
     from google.protobuf import descriptor_pb2
-
     from hg_iiwa import fri_pb2
 
     plugins = Path(fri_pb2.__file__).resolve().parent.parent

@@ -8,9 +8,7 @@ import sys
 
 import numpy as np
 import pytest
-
 from fri_link import DRIVER_DEFAULTS, context, hold_loop, link, sim_config
-from hgcli.errors import ConfigError, DriverError
 from hg_iiwa.codec import Framing, encode_command, encode_monitoring
 from hg_iiwa.controller_sim import ControllerSim
 from hg_iiwa.driver import IiwaDriver
@@ -23,6 +21,8 @@ from hg_iiwa.messages import (
     SessionState,
 )
 
+from hgcli.errors import ConfigError, DriverError
+
 EXT = [0.5, -1.0, 1.5, -2.0, 2.5, -3.0, 3.5]
 
 
@@ -31,6 +31,7 @@ def test_commands_reach_the_controller_and_the_state_comes_back() -> None:
         states = hold_loop(drv, 40, wiggle=1e-3)
         last = drv.last_state()
         status = drv.status()
+        assert sim.wait_for(lambda c: c.stats.commands >= 40, 2.0)  # the last one is in
         target = sim.last_target
     hold = states[0].q_commanded
     for s in states:
@@ -64,13 +65,13 @@ def test_receive_multiplier(multiplier: int) -> None:
     with link(sim={"send_period_ms": 2, "receive_multiplier": multiplier}) as (drv, sim):
         states = hold_loop(drv, 30)
         st = drv.status()
+        assert sim.wait_for(lambda c: c.stats.commands >= 30, 2.0)
     assert st["receive_multiplier"] == multiplier
     answered = st["answered"] + st["superseded"]
     # every multiplier-th accepted message is answered (the last may still be waiting)
     assert abs(st["received"] - multiplier * answered) <= multiplier
     steps = np.diff([s.time for s in states])
     assert np.median(steps) == pytest.approx(0.002 * multiplier, rel=1e-6)
-    assert sim.stats.commands >= 30
 
 
 @pytest.mark.parametrize(("version", "framing"), [("1.16", "raw"), ("2.5", "raw"),
@@ -81,7 +82,7 @@ def test_both_framings(version: str, framing: str, configured: bool) -> None:
     with link(sim={"fri_version": version}, driver=driver) as (drv, sim):
         hold_loop(drv, 5)
         assert drv.status()["framing"] == framing
-        assert sim.stats.commands >= 5 and not sim.stats.invalid
+        assert sim.wait_for(lambda c: c.stats.commands >= 5, 2.0) and not sim.stats.invalid
 
 
 @pytest.mark.parametrize(("sim_version", "driver_version"), [("2.7", "1.16"), ("1.16", "2.7")])

@@ -4,9 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
-
 from hg_iiwa.messages import (
     ClientCommandMode,
     ControlMode,
@@ -17,13 +14,16 @@ from hg_iiwa.messages import (
     SessionState,
 )
 from hg_iiwa.session import STALE_WINDOW, ClientSession
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 S = SessionState
 Q_IPO = np.linspace(-0.3, 0.3, 7)
 Q_CMD = np.linspace(0.1, 0.7, 7)
 
 
-def msg(seq: int, state: SessionState, *, mode: ClientCommandMode | None = ClientCommandMode.POSITION,
+def msg(seq: int, state: SessionState, *,
+        mode: ClientCommandMode | None = ClientCommandMode.POSITION,
         control: ControlMode | None = ControlMode.POSITION_CONTROLMODE,
         overlay: OverlayType | None = OverlayType.JOINT, ipo_q: np.ndarray | None = Q_IPO,
         multiplier: int | None = 1, period_ms: int | None = 1,

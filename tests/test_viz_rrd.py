@@ -125,3 +125,26 @@ def test_logging_thread_gives_the_same_rows(tmp_path: Path) -> None:
     rrd, summary = _run(tmp_path, "thread", tool)
     assert summary["rows"] == len(read_recording(tmp_path / "recording.csv"))
     check_matches_recording(rrd, read_recording(tmp_path / "recording.csv"))
+
+
+def test_report_replays_each_recording_into_its_file(live: tuple[Path, Path, dict],
+                                                     tmp_path: Path) -> None:
+    _, csv, _ = live
+    runs = []
+    for name in ("a", "b"):
+        (tmp_path / name).mkdir()
+        runs.append(tmp_path / name / "recording.csv")
+        runs[-1].write_bytes(csv.read_bytes())
+    streams = replay.replay_recordings(runs, RerunOptions(RerunMode.SAVE), tmp_path / "report")
+    assert [s.file for s in streams] == [tmp_path / "report" / "a.rrd",
+                                         tmp_path / "report" / "b.rrd"]
+    check_matches_recording(tmp_path / "report" / "b.rrd", read_recording(runs[1]))
+
+
+def test_replay_of_a_foreign_file_is_one_line(tmp_path: Path) -> None:
+    from hgcli.errors import RecordingError
+
+    bad = tmp_path / "recording.csv"
+    bad.write_text("t,x\n1,2\n")
+    with pytest.raises(RecordingError, match="not an hgcli recording"):
+        replay.write_rrd(bad)

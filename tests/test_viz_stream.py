@@ -8,6 +8,7 @@ import socket
 from collections.abc import Iterator
 from pathlib import Path
 
+import numpy as np
 import pytest
 from viz_rrd import check_matches_recording, entities
 
@@ -62,7 +63,8 @@ def test_spawn_without_a_viewer_program_warns_and_saves(tmp_path: Path,
                                                         monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(stream, "_viewer_executable", lambda: None)
     monkeypatch.setattr(stream, "reachable", lambda endpoint, timeout=1.0: "refused")
-    plan = plan_stream(RerunOptions(RerunMode.SPAWN), tmp_path)
+    monkeypatch.setenv("DISPLAY", ":0")
+    plan = plan_stream(RerunOptions(), tmp_path)  # auto with a display: spawn
     assert plan is not None and plan.mode is RerunMode.SAVE and plan.file is not None
     assert "no 'rerun' executable" in plan.warnings[0]
 
@@ -113,8 +115,72 @@ def test_guide_rerun_off_writes_no_rrd(tmp_path: Path, capsys: pytest.CaptureFix
     assert not (tmp_path / "rerun.rrd").exists()
 
 
-def test_guide_bad_rerun_url_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_guide_bad_rerun_url_is_one_line(tmp_path: Path,
+                                         capsys: pytest.CaptureFixture[str]) -> None:
     code = main(["guide", "--rerun-url", "http://viewer:9876", "--out", str(tmp_path / "run")])
     err = capsys.readouterr().err
     assert code == 2
     assert err.startswith("hg: error: --rerun-url: scheme 'http'") and err.count("\n") == 1
+
+
+def test_logging_failure_is_a_warning_and_the_run_goes_on(tmp_path: Path, tool,
+                                                          monkeypatch: pytest.MonkeyPatch) -> None:
+    from hgcli import session
+    from hgcli.cli import common
+    from hgcli.guiding import GuideRequest, run_guide
+    from hgcli.viz.columns import RowLogger
+    from hgcli.viz.sink import open_sink
+
+    sink = open_sink(RerunOptions(RerunMode.SAVE), tmp_path, tool, where="inline",
+                     batch_ticks=20)
+    assert sink is not None
+
+    def broken(self, rows):  # noqa: ANN001, ANN202 - stands in for RowLogger.log
+        raise RuntimeError("viewer gone")
+
+    monkeypatch.setattr(RowLogger, "log", broken)
+    req = GuideRequest(robot="sim", wrench="ft", tool=tool,
+                       guide=session.load_guide_config(common.default_guide_config("ft")),
+                       out=tmp_path, duration=0.1, extra_sinks=[sink])
+    summary = run_guide(req)
+    assert summary["ok"] and summary["ticks"] > 90
+    assert sink.summary()["warnings"] == ["rerun logging stopped: RuntimeError: viewer gone"]
+    assert len(read_recording(tmp_path / "recording.csv")) == summary["ticks"]
+
+
+@pytest.mark.slow
+def test_killed_run_keeps_a_readable_rrd(tmp_path: Path) -> None:
+    """SIGKILL of `hg guide`: the logging process closes the .rrd with what it had."""
+    import signal
+    import subprocess
+    import sys
+    import time
+    import warnings
+
+    from rerun_bindings import check_for_rrd_footer
+
+    proc = subprocess.Popen([sys.executable, "-m", "hgcli.cli.main", "guide", "--rerun", "save",
+                             "--out", str(tmp_path)], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    csv, rrd = tmp_path / "recording.csv", tmp_path / "rerun.rrd"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and proc.poll() is None:
+        if csv.exists() and csv.stat().st_size > 1_000_000:  # some 1000 ticks recorded
+            break
+        time.sleep(0.05)
+    assert proc.poll() is None, "the run ended before it could be killed"
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline and not check_for_rrd_footer(str(rrd)):
+        time.sleep(0.2)
+    assert check_for_rrd_footer(str(rrd))
+    with warnings.catch_warnings():  # the last row may be cut, or not
+        warnings.simplefilter("ignore")
+        rec = read_recording(csv)
+    from viz_rrd import scalars
+
+    logged = scalars(rrd, scene.WRENCH_MEASURED)
+    assert len(logged) >= 500
+    raw = rec.block("raw_", ["fx", "fy", "fz", "tx", "ty", "tz"])
+    np.testing.assert_array_equal(logged, raw[: len(logged)])

@@ -1,9 +1,10 @@
 """Running `hg calibrate` as a library call: plan, check, move and sample, fit, write.
 
 Order matters for safety and for "nothing written": the pose set is planned and judged with the
-robot open but before any command (an unreachable or ill-conditioned set refuses without a
-motion); the fit runs after the robot is closed; the run folder, the report and the tool file are
-written only after every check passed, the tool file atomically.
+robot open but before it moves (it holds where it is meanwhile; an unreachable or
+ill-conditioned set refuses without a motion); the fit runs after the robot is closed; the
+run folder, the report and the tool file are written only after every check passed, the tool
+file atomically.
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ from __future__ import annotations
 import datetime as _dt
 import json
 import logging
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -104,8 +106,9 @@ def run_calibrate(req: CalibrateRequest) -> CalibrationOutcome:
     """Calibrate; raises a :class:`~hgcli.calibration.errors.CalibrationError` (or another
     :class:`~hgcli.errors.HgError`) with nothing written when anything is wrong."""
     kind = model_for(req)
-    if req.output is not None and not req.output.parent.is_dir():
-        raise ConfigError(str(req.output), [f"folder {req.output.parent} does not exist"])
+    _check_writable(req.out)
+    if req.output is not None:
+        _check_writable(req.output.parent, req.output)
     pose_set = (poses.load_pose_file(req.pose_file) if req.pose_file is not None
                 else poses.bias_pose_file() if kind == "bias" else poses.default_pose_file())
     context = PluginContext(tool=req.tool, period=req.period, seed=req.seed,
@@ -119,6 +122,9 @@ def run_calibrate(req: CalibrateRequest) -> CalibrationOutcome:
         source.bind(robot)
         state = robot.read()
         q_start = state.q if state.q_commanded is None else state.q_commanded
+        # The robot holds where it is while the poses are planned and checked (a second or
+        # so; RobotDriver.hold: a real robot's driver keeps it there until the next command).
+        robot.hold(q_start)
         planned = poses.plan_poses(pose_set, kinematics, q_start, limits,
                                    np.deg2rad(req.margin_deg), strict=req.pose_file is not None)
         _check_planned(planned, kind, kinematics, req.limits)
@@ -128,12 +134,35 @@ def run_calibrate(req: CalibrateRequest) -> CalibrationOutcome:
                                          req.motion, req.progress, req.viz)
         status = {"robot": robot.status(), "wrench": source.status()}
     tool, estimate = _fit(kind, measurements, req)
-    gravity = np.array([m.gravity_in_sensor for m in measurements])
-    coverage = payload.gravity_coverage(gravity)
-    created = _dt.datetime.now(_dt.UTC).isoformat()
-    rep: dict[str, Any] = {
+    rep = _report(req, kind, estimate, measurements, status)
+    tool = tool.model_copy(update={"calibration": _calibration_record(tool, kind, rep)})
+    destination = req.output if req.output is not None else req.out / "tool.toml"
+    rep["tool_file"] = str(destination)
+    rep["report_file"] = str(req.out / "report.json")
+    text = report.format_report(rep)
+    _write(req, tool, destination, rep, text)
+    if req.viz is not None:
+        if kind != "joint":
+            res = np.array([m.wrench_mean for m in measurements]) - payload.tool_wrench_in_sensor(
+                np.array([m.gravity_in_sensor for m in measurements]), tool.mass,
+                np.asarray(tool.com), np.asarray(tool.force_bias), np.asarray(tool.torque_bias))
+            req.viz.residuals(res[:, :3], res[:, 3:])
+        req.viz.report("```\n" + text + "\n```")
+    return CalibrationOutcome(tool, destination, rep, text, req.out)
+
+
+IDENTIFIED = {"wrench": "mass, com, force_bias, torque_bias", "joint": "mass, com",
+              "bias": "force_bias, torque_bias"}
+
+
+def _report(req: CalibrateRequest, kind: str, estimate: report.Estimate,
+            measurements: list[procedure.PoseMeasurement],
+            status: dict[str, Any]) -> dict[str, Any]:
+    """The report dict (report.json) of a successful fit."""
+    coverage = payload.gravity_coverage(np.array([m.gravity_in_sensor for m in measurements]))
+    return {
         "command": "calibrate",
-        "created": created,
+        "created": _dt.datetime.now(_dt.UTC).isoformat(),
         "model": kind, "robot": req.robot, "wrench": req.wrench, "tool_name": req.tool.name,
         "pose_file": str(req.pose_file) if req.pose_file else None, "seed": req.seed,
         "estimate": report.estimate_dict(estimate),
@@ -142,30 +171,37 @@ def run_calibrate(req: CalibrateRequest) -> CalibrationOutcome:
         "settings": {"motion": vars(req.motion), "margin_deg": req.margin_deg},
         "limits": vars(req.limits), "status": status,
     }
-    tool = tool.model_copy(update={"calibration": _calibration_record(tool, kind, rep)})
+
+
+def _check_writable(folder: Path, named: Path | None = None) -> None:
+    """Refuse, before anything moves, a folder that cannot be made or written in."""
+    existing = folder
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir() or not os.access(existing, os.W_OK):
+        raise ConfigError(str(named or folder), [f"{existing} is not a writable folder"])
+
+
+def _write(req: CalibrateRequest, tool: ToolConfig, destination: Path, rep: dict[str, Any],
+           text: str) -> None:
+    """The tool file (atomically), then the report; a run folder made here is removed again
+    if the tool file cannot be written."""
+    created_dir = not req.out.exists()
     req.out.mkdir(parents=True, exist_ok=True)
-    destination = req.output if req.output is not None else req.out / "tool.toml"
-    rep["tool_file"] = str(destination)
-    rep["report_file"] = str(req.out / "report.json")
-    header = (f"Tool file written by `hg calibrate` on {created[:19]} UTC ({kind} model, "
-              f"{len(measurements)} poses, wrench source {req.wrench}).\n"
-              "Identified: " + ("force_bias, torque_bias" if kind == "bias" else
-                                "mass, com" + (", force_bias, torque_bias" if kind == "wrench"
-                                               else "")) + "; see [calibration] and "
+    destination.parent.mkdir(parents=True, exist_ok=True)
+    header = (f"Tool file written by `hg calibrate` on {rep['created'][:19]} UTC "
+              f"({rep['model']} model, {len(rep['poses'])} poses, wrench source {req.wrench}).\n"
+              f"Identified: {IDENTIFIED[rep['model']]}; see [calibration] and "
               f"{rep['report_file']}.")
-    toolfile.write_tool_file(tool, destination, header)
-    text = report.format_report(rep)
-    if req.viz is not None:
-        if kind != "joint":
-            res = np.array([m.wrench_mean for m in measurements]) - payload.tool_wrench_in_sensor(
-                gravity, tool.mass, np.asarray(tool.com), np.asarray(tool.force_bias),
-                np.asarray(tool.torque_bias))
-            req.viz.residuals(res[:, :3], res[:, 3:])
-        req.viz.report("```\n" + text + "\n```")
+    try:
+        toolfile.write_tool_file(tool, destination, header)
+    except ConfigError:
+        if created_dir and not any(req.out.iterdir()):
+            req.out.rmdir()
+        raise
     (req.out / "report.json").write_text(json.dumps(rep, indent=2, default=str) + "\n",
                                          encoding="utf-8")
     (req.out / "report.txt").write_text(text + "\n", encoding="utf-8")
-    return CalibrationOutcome(tool, destination, rep, text, req.out)
 
 
 def _check_planned(planned: list[poses.PlannedPose], kind: str, kinematics: Any,

@@ -11,6 +11,8 @@ from pathlib import Path
 
 import typer
 
+from hgcli.viz import options as rerun_options
+
 evaluate_app = typer.Typer(
     name="evaluate",
     no_args_is_help=True,
@@ -80,6 +82,9 @@ def report(
     recordings: list[Path] = RECORDINGS,
     out: Path = OUT,
     nominal: str = NOMINAL,
+    rerun: rerun_options.RerunMode = rerun_options.MODE,
+    rerun_file: Path = rerun_options.FILE,
+    rerun_url: str = rerun_options.URL,
 ) -> None:
     """A self-contained HTML report with figures; several recordings are compared side by side.
 
@@ -89,8 +94,14 @@ def report(
     from hgcli.evaluate import format_comparison
     from hgcli.evaluate.report import write_report
 
+    viz_options = rerun_options.RerunOptions.from_cli(rerun, rerun_file, rerun_url)
     results = _evaluate(recordings, nominal)
     files = write_report(results, out)
+    if viz_options.enabled:
+        from hgcli.viz.replay import replay_recordings
+
+        for stream in replay_recordings(recordings, viz_options, out):
+            typer.echo(f"rerun: {stream.describe()}")
     if len(results) > 1:
         typer.echo(format_comparison(results))
     else:

@@ -14,6 +14,12 @@ import typer
 
 from hgcli.cli import common
 
+SIM_CONFIG = typer.Option(None, "--sim-config",
+                          help="TOML of the `sim` robot's options (mujoco backend).")
+CONFIG = typer.Option(None, "--config", help="TOML of the simulated controller's options "
+                                              "(docs/fri.md); command-line options override it.")
+STATS_JSON = typer.Option(None, "--stats-json", help="Write the controller's statistics here.")
+
 
 def register(app: typer.Typer) -> None:
     app.command(name="fri-sim")(fri_sim)
@@ -53,17 +59,13 @@ def fri_sim(
         None, "--operator", help="Simulated operator scenario (configs/scenarios/ name or "
                                  "file); default paper with --backend mujoco; 'none'."),
     tool: str = common.TOOL,
-    sim_config: Path = typer.Option(None, "--sim-config",
-                                    help="TOML of the `sim` robot's options (mujoco backend)."),
-    config: Path = typer.Option(None, "--config",
-                                help="TOML of the simulated controller's options "
-                                     "(docs/fri.md); command-line options override it."),
+    sim_config: Path = SIM_CONFIG,
+    config: Path = CONFIG,
     duration: float = typer.Option(None, "--duration", help="Stop after this long [s]."),
     realtime_priority: int = typer.Option(
         None, "--realtime-priority", help="Run SCHED_FIFO at this priority (1-99; Linux, "
                                           "needs CAP_SYS_NICE)."),
-    stats_json: Path = typer.Option(None, "--stats-json",
-                                    help="Write the controller's statistics here."),
+    stats_json: Path = STATS_JSON,
     seed: int = common.SEED,
 ) -> None:
     """Simulate the robot's Sunrise controller for the `iiwa` robot, on this computer.
@@ -73,9 +75,10 @@ def fri_sim(
     simulation and ends when the overlay and the session are over (or on Ctrl-C). The client
     needs controller_port = the --port here (docs/fri/loopback.toml).
     """
+    from hg_iiwa.controller_sim import ControllerSim, ControllerSimConfig
+
     from hgcli import session
     from hgcli.config import validate
-    from hg_iiwa.controller_sim import ControllerSim, ControllerSimConfig
 
     data: dict[str, Any] = session.options_from(config)
     overrides = {

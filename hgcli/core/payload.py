@@ -64,8 +64,14 @@ def column_scaled_condition(A: Array, sigma: Array | None = None) -> float:
     """The condition number of diag(1 / sigma) A with every column scaled to unit norm."""
     Aw = A if sigma is None else A / np.asarray(sigma, dtype=float)[:, None]
     norms = np.linalg.norm(Aw, axis=0)
-    s = np.linalg.svd(Aw / np.where(norms > 0.0, norms, 1.0), compute_uv=False)
-    return float(s[0] / s[-1]) if s[-1] > 0.0 else float("inf")
+    scale = np.where(norms > 1e-12 * norms.max(initial=0.0), norms, 1.0)
+    return _ratio(np.linalg.svd(Aw / scale, compute_uv=False))
+
+
+def _ratio(s: NDArray[np.floating]) -> float:
+    """s_max / s_min; infinite for a singular matrix (no overflow warning)."""
+    with np.errstate(over="ignore", divide="ignore"):
+        return float(s[0] / s[-1]) if s[-1] > 0.0 else float("inf")
 
 
 def weighted_least_squares(A: Array, y: Array, sigma: Array, rcond: float = 1e-9) -> LeastSquares:
@@ -82,7 +88,9 @@ def weighted_least_squares(A: Array, y: Array, sigma: Array, rcond: float = 1e-9
     w = 1.0 / np.asarray(sigma, dtype=float)
     Aw, yw = A * w[:, None], y * w
     norms = np.linalg.norm(Aw, axis=0)
-    scale = np.where(norms > 0.0, norms, 1.0)
+    # A column (almost) zero is a parameter the data does not see: left unscaled, it counts
+    # towards the rank deficiency instead of being blown up.
+    scale = np.where(norms > 1e-12 * norms.max(initial=0.0), norms, 1.0)
     U, s, Vt = np.linalg.svd(Aw / scale, full_matrices=False)
     keep = s > rcond * s[0] if s[0] > 0.0 else np.zeros_like(s, dtype=bool)
     inv = np.where(keep, 1.0 / np.where(keep, s, 1.0), 0.0)
@@ -93,8 +101,7 @@ def weighted_least_squares(A: Array, y: Array, sigma: Array, rcond: float = 1e-9
     chi2 = float(np.sum((residual * w) ** 2) / dof)
     cov = (Vt.T * inv**2) @ Vt / np.outer(scale, scale)
     cov = cov * max(chi2, 1.0)
-    cond = float(s[0] / s[-1]) if s[-1] > 0.0 else float("inf")
-    return LeastSquares(x, cov, residual, chi2, cond, rank, s, Vt)
+    return LeastSquares(x, cov, residual, chi2, _ratio(s), rank, s, Vt)
 
 
 # -- wrench-space model (flange F/T sensor) ----------------------------------------------------
@@ -150,11 +157,16 @@ class PayloadEstimate:
 
 
 def _com_from_moment(mass: float, first_moment: Array, cov: Array) -> tuple[Array, Array]:
-    """c = (m c) / m and its standard deviation from the 4 x 4 covariance of [m, m c]."""
-    com = first_moment / mass
-    # dc/dm = -(m c) / m^2, dc/d(m c) = I / m.
-    G = np.hstack([-first_moment[:, None] / mass**2, np.eye(3) / mass])
-    return com, np.sqrt(np.clip(np.diag(G @ cov @ G.T), 0.0, None))
+    """c = (m c) / m and its standard deviation from the 4 x 4 covariance of [m, m c].
+
+    A degenerate fit (m near 0, rank deficient) gives infinite or huge values, no warnings:
+    the caller refuses it by its rank and condition number.
+    """
+    with np.errstate(all="ignore"):
+        com = first_moment / mass
+        # dc/dm = -(m c) / m^2, dc/d(m c) = I / m.
+        G = np.hstack([-first_moment[:, None] / mass**2, np.eye(3) / mass])
+        return com, np.sqrt(np.clip(np.diag(G @ cov @ G.T), 0.0, None))
 
 
 def _per_pose_sigma(sigma: Array, n_poses: int, width: int) -> Array:

@@ -42,8 +42,8 @@ def scene_view(name: str = "robot") -> Any:
     return rrb.Spatial3DView(
         name=name, origin=scene.WORLD,
         overrides={scene.TRACE: _whole_run()},
-        eye_controls=rrb.EyeControls3D(position=(1.9, -1.5, 1.1), look_target=(0.35, 0.0, 0.45),
-                                       eye_up=(0.0, 0.0, 1.0)),
+        eye_controls=rrb.EyeControls3D(position=(1.25, -0.95, 0.75),
+                                       look_target=(0.35, -0.05, 0.35), eye_up=(0.0, 0.0, 1.0)),
     )
 
 

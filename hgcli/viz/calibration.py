@@ -57,10 +57,15 @@ class CalibrationViz:
         self.rec.log(scene.RESIDUALS_TORQUE,
                      rr.SeriesLines(names=["x [N·m]", "y [N·m]", "z [N·m]"]), static=True)
 
-    def _frames(self, q: Array) -> tuple[Array, Array, Array, Array]:
+    def _log_frames(self, q: Array) -> None:
+        """The TCP and sensor frames at ``q``, at the stream's current time."""
+        import rerun as rr
+
         snap = self.kinematics.compute(q)
-        return (snap.p_base_tcp, matrices_to_xyzw(snap.R_base_tcp)[0],
-                snap.p_base_sensor, matrices_to_xyzw(snap.R_base_sensor)[0])
+        for path, p, R in ((scene.TCP, snap.p_base_tcp, snap.R_base_tcp),
+                           (scene.SENSOR, snap.p_base_sensor, snap.R_base_sensor)):
+            quat = rr.Quaternion(xyzw=matrices_to_xyzw(R)[0])
+            self.rec.log(path, rr.Transform3D(translation=p, quaternion=quat))
 
     def pose_set(self, q_poses: Array, labels: list[str] | None = None) -> None:
         """The planned poses: every TCP as a labelled point (static), the robot at pose i on
@@ -80,14 +85,10 @@ class CalibrationViz:
 
     def robot(self, t: float, q: Array) -> None:
         """The robot at time ``t`` [s] while it moves between poses."""
-        import rerun as rr
-
         q = np.asarray(q, dtype=float)
         robot.log_body_poses(self.rec, np.array([t]), q[None], self.kinematics, self.bodies)
-        p_tcp, q_tcp, p_sensor, q_sensor = self._frames(q)
         self.rec.set_time(scene.TIME, duration=t)
-        self.rec.log(scene.TCP, rr.Transform3D(translation=p_tcp, quaternion=q_tcp))
-        self.rec.log(scene.SENSOR, rr.Transform3D(translation=p_sensor, quaternion=q_sensor))
+        self._log_frames(q)
         self.rec.reset_time()
 
     def sample(self, index: int, q: Array, wrench_in_sensor: Array) -> None:
@@ -95,10 +96,8 @@ class CalibrationViz:
         import rerun as rr
 
         w = np.asarray(wrench_in_sensor, dtype=float)
-        p_tcp, q_tcp, p_sensor, q_sensor = self._frames(np.asarray(q, dtype=float))
         self.rec.set_time(scene.POSE, sequence=int(index))
-        self.rec.log(scene.TCP, rr.Transform3D(translation=p_tcp, quaternion=q_tcp))
-        self.rec.log(scene.SENSOR, rr.Transform3D(translation=p_sensor, quaternion=q_sensor))
+        self._log_frames(np.asarray(q, dtype=float))
         self.rec.log(scene.WRENCH_MEASURED, rr.Scalars(w))
         self.rec.log(scene.WRENCH_MEASURED_ARROWS, rr.Arrows3D(
             vectors=[w[:3] * scene.FORCE_SCALE, w[3:] * scene.TORQUE_SCALE],

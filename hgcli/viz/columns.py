@@ -28,6 +28,7 @@ log = logging.getLogger(__name__)
 Array = NDArray[np.float64]
 _J = [str(i) for i in range(1, 8)]
 _W = ["fx", "fy", "fz", "tx", "ty", "tz"]
+TRACE_RADIUS = 0.0015  # [m]
 
 
 class RowLogger:
@@ -182,7 +183,8 @@ class RowLogger:
         if self.p_start is None:
             self.p_start = p_tcp[0].copy()
         send(scene.TRACE, indexes=index,
-             columns=rr.Points3D.columns(positions=p_tcp, colors=colors))
+             columns=rr.Points3D.columns(positions=p_tcp, colors=colors,
+                                         radii=np.full(n, TRACE_RADIUS, dtype=np.float32)))
         self._scalars(scene.DISPLACEMENT, index, (p_tcp - self.p_start) * 1e3)
         self._log_nominal(t[-1], ticks[-1], p_tcp[-1])
 
@@ -201,7 +203,8 @@ class RowLogger:
                 self._next_link_time = ti + self.link_period * 0.999
         return pick
 
-    def _log_group_changes(self, t: Array, ticks: Array, axis: Array, rotation: Array) -> None:
+    def _log_group_changes(self, t: Array, ticks: NDArray[np.int64], axis: NDArray[Any],
+                           rotation: NDArray[Any]) -> None:
         import rerun as rr
 
         pairs = np.column_stack([axis, rotation])

@@ -21,7 +21,7 @@ from __future__ import annotations
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass
-from enum import Enum
+from enum import StrEnum
 from pathlib import Path
 from typing import NamedTuple
 from urllib.parse import urlsplit
@@ -36,7 +36,7 @@ DEFAULT_FILE_NAME = "rerun.rrd"
 _SCHEMES = ("rerun", "rerun+http", "rerun+https")
 
 
-class RerunMode(str, Enum):
+class RerunMode(StrEnum):
     """Where the stream goes (see the module docstring)."""
 
     AUTO = "auto"

@@ -8,6 +8,7 @@ recording's metadata; a recording without it is drawn with the default tool, wit
 from __future__ import annotations
 
 import logging
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -23,8 +24,9 @@ from hgcli.viz.stream import VizStream, open_stream
 log = logging.getLogger(__name__)
 
 BLOCK_ROWS = 2000
-REQUIRED_COLUMNS = tuple(c for c in COLUMNS if not c.startswith(("q_cmd_", "hand_base_")) and c not in
-                         ("sigma_min", "speed_scale", "wrench_fresh", "event_record"))
+_NOT_SHOWN = ("sigma_min", "speed_scale", "wrench_fresh", "event_record")
+REQUIRED_COLUMNS = tuple(c for c in COLUMNS
+                         if not c.startswith(("q_cmd_", "hand_base_")) and c not in _NOT_SHOWN)
 
 
 def recording_tool(recording: Recording) -> ToolConfig:
@@ -98,3 +100,31 @@ def write_rrd(recording_path: Path, rrd_path: Path | None = None,
                               model_path=model_path)
     assert stream.file is not None
     return stream.file
+
+
+def replay_recordings(recording_paths: list[Path], options: RerunOptions,
+                      out_dir: Path) -> list[VizStream]:
+    """Replay several recordings (``hg evaluate report``): one rerun recording each.
+
+    Each is saved as ``<out_dir>/<run folder name>.rrd`` (also with ``spawn`` or ``connect``,
+    which stream to the viewer as well); an explicit ``--rerun-file`` names the file of a
+    single recording, or is the stem of several (``<stem>-<run>.rrd``).
+
+    Raises:
+        RecordingError: a recording cannot be read. VizError: a ``.rrd`` cannot be written.
+    """
+    streams = []
+    seen: dict[str, int] = {}
+    for path in recording_paths:
+        name = Path(path).parent.name or Path(path).stem
+        seen[name] = seen.get(name, 0) + 1
+        if seen[name] > 1:
+            name = f"{name}-{seen[name]}"
+        if options.file is not None and len(recording_paths) == 1:
+            file = options.file
+        elif options.file is not None:
+            file = options.file.with_name(f"{options.file.stem}-{name}.rrd")
+        else:
+            file = Path(out_dir) / f"{name}.rrd"
+        streams.append(stream_recording(path, replace(options, file=file), out_dir))
+    return streams

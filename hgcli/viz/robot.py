@@ -1,5 +1,6 @@
 """The robot in the viewer: link geometry read from the MJCF, logged once as static data, and
-the bodies posed by Pinocchio's frame placements (:meth:`hgcli.kinematics.Kinematics.frame_placements`).
+the bodies posed by Pinocchio's frame placements
+(:meth:`hgcli.kinematics.Kinematics.frame_placements`).
 
 Each body's capsules and cylinders are logged in the body's own frame under
 ``world/robot/<body>``; the body's pose (base frame) is a ``Transform3D`` on that entity, so a
@@ -70,7 +71,7 @@ def read_geometry(model_path: Path | None = None) -> tuple[BodyGeometry, ...]:
     for geom in root.iterfind("default/geom"):
         if geom.get("rgba"):
             default_rgba = _rgba(geom.get("rgba", ""))
-    bodies = []
+    bodies: list[BodyGeometry] = []
     for body in root.iter("body"):
         prims = []
         for geom in body.findall("geom"):
@@ -91,7 +92,8 @@ def _primitive(geom: ET.Element, default_rgba: tuple[float, ...]) -> Primitive |
     if kind not in ("capsule", "cylinder"):
         return None
     size = [float(v) for v in geom.get("size", "0").split()]
-    rgba = _rgba(geom.get("rgba")) if geom.get("rgba") else default_rgba
+    rgba_text = geom.get("rgba")
+    rgba = _rgba(rgba_text) if rgba_text else default_rgba
     if geom.get("fromto"):
         v = np.array([float(x) for x in geom.get("fromto", "").split()])
         start, end = v[:3], v[3:]
@@ -147,6 +149,7 @@ def log_model(rec: Any, geometry: tuple[BodyGeometry, ...], tool: ToolConfig) ->
             radii = [p.radius for p in prims]
             colors = [tuple(int(round(255 * c)) for c in p.rgba) for p in prims]
             path = f"{scene.body_path(body.body)}/{kind}s"
+            arch: Any
             if kind == "capsule":
                 arch = rr.Capsules3D(lengths=lengths, radii=radii,
                                      translations=[p.start for p in prims],
@@ -175,9 +178,9 @@ def body_poses(kinematics: Any, q_rows: Array, bodies: list[str]) -> Array:
     return np.stack([kinematics.frame_placements(q, bodies) for q in np.atleast_2d(q_rows)])
 
 
-def log_body_poses(rec: Any, times: Array, q_rows: Array, kinematics: Any,
+def log_body_poses(rec: Any, times: NDArray[Any], q_rows: Array, kinematics: Any,
                    bodies: list[str], timeline: str = scene.TIME,
-                   ticks: Array | None = None) -> None:
+                   ticks: NDArray[np.int64] | None = None) -> None:
     """Send the bodies' poses at ``times`` [s] (or sequence numbers on ``POSE``) in columns,
     also at the control ``ticks`` when given."""
     import rerun as rr

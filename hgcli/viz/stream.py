@@ -8,9 +8,12 @@ saved to the ``.rrd`` file instead and a warning is logged, so nothing of the ru
 from __future__ import annotations
 
 import logging
+import os
 import shutil
 import socket
+import subprocess
 import sys
+import time
 import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,6 +30,7 @@ log = logging.getLogger(__name__)
 APPLICATION_ID = "hgcli"
 PROBE_TIMEOUT_S = 1.0
 FLUSH_TIMEOUT_S = 10.0
+SPAWN_TIMEOUT_S = 15.0
 
 
 class VizError(HgError):
@@ -205,17 +209,10 @@ def _viewer(options: RerunOptions, plan: StreamPlan) -> Endpoint | None:
     """The endpoint to stream to, having started the viewer for spawn; None: fall back."""
     endpoint = options.endpoint()
     mode = plan.mode
-    if mode is RerunMode.SPAWN:
-        from rerun._spawn import _spawn_viewer  # the SDK's own spawn, without connecting
-
-        exe = _viewer_executable()
-        if exe is None:
-            return _fallback(plan, "cannot start a rerun viewer: no 'rerun' executable found")
-        if reachable(endpoint, timeout=0.2) is not None:
-            try:
-                _spawn_viewer(port=endpoint.port, executable_path=exe, hide_welcome_screen=True)
-            except Exception as err:  # the SDK raises bare errors when the viewer fails
-                return _fallback(plan, f"cannot start a rerun viewer: {err}")
+    if mode is RerunMode.SPAWN and reachable(endpoint, timeout=0.2) is not None:
+        problem = _spawn_viewer(endpoint)
+        if problem is not None:
+            return _fallback(plan, f"cannot start a rerun viewer: {problem}")
     reason = reachable(endpoint)
     if reason is not None:
         what = "started" if mode is RerunMode.SPAWN else "reachable"
@@ -223,8 +220,35 @@ def _viewer(options: RerunOptions, plan: StreamPlan) -> Endpoint | None:
     return endpoint
 
 
-def _fallback(plan: StreamPlan, message: str) -> None:
+def _spawn_viewer(endpoint: Endpoint) -> str | None:
+    """Start a detached viewer listening on the endpoint's port; None once it listens.
+
+    Its output goes to /dev/null and it runs in its own session, so it neither holds the
+    command's terminal or pipe open nor dies with the command.
+    """
+    exe = _viewer_executable()
+    if exe is None:
+        return "no 'rerun' executable found"
+    cmd = [exe, f"--port={endpoint.port}", "--memory-limit=75%", "--hide-welcome-screen",
+           "--expect-data-soon"]
+    env = {**os.environ, "RERUN_APP_ONLY": "true"}
+    try:
+        proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                stderr=subprocess.DEVNULL, start_new_session=True, env=env)
+    except OSError as err:
+        return f"{exe}: {err.strerror or err}"
+    deadline = time.monotonic() + SPAWN_TIMEOUT_S
+    while time.monotonic() < deadline:
+        if reachable(endpoint, timeout=0.2) is None:
+            return None
+        if proc.poll() is not None:
+            return f"the viewer exited with code {proc.returncode}"
+        time.sleep(0.1)
+    return f"the viewer did not listen on port {endpoint.port} within {SPAWN_TIMEOUT_S:g} s"
+
+
+def _fallback(plan: StreamPlan, message: str) -> Endpoint | None:
     message += "; saving the stream to a file instead"
     plan.warnings.append(message)
     log.warning(message)
-    return None
+    return None  # no endpoint: the caller saves to the file

@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 import struct
 import zlib
-from enum import Enum, IntEnum
+from enum import IntEnum, StrEnum
 from typing import Any
 
 import numpy as np
@@ -70,7 +70,7 @@ _OVERHEAD = 2 * _LENGTH.size
 MAX_FRAMED_PAYLOAD = MAX_DATAGRAM - _OVERHEAD
 
 
-class Framing(str, Enum):
+class Framing(StrEnum):
     """How one datagram carries one protobuf message."""
 
     RAW = "raw"
@@ -202,9 +202,13 @@ def _members(kind: type[IntEnum]) -> tuple[Any, ...]:
     return members
 
 
-_ENUMS = {kind: _members(kind) for kind in (
+_ENUMS: dict[type[IntEnum], tuple[Any, ...]] = {kind: _members(kind) for kind in (
     SessionState, Quality, SafetyState, OperationMode, DriveState, ControlMode,
     ClientCommandMode, OverlayType)}
+
+
+def _put_enum(parent: Any, field: str, value: IntEnum) -> None:
+    setattr(parent, field, int(value))  # the generated stub types enum fields as wrappers
 
 
 def _enum(kind: type[IntEnum], parent: Any, field: str) -> Any:
@@ -274,8 +278,8 @@ def encode_monitoring(msg: Monitoring, framing: Framing) -> bytes:
     m.header.sequenceCounter = msg.sequence
     m.header.reflectedSequenceCounter = msg.reflected_sequence
     ci = m.connectionInfo
-    ci.sessionState = int(msg.session_state)
-    ci.quality = int(msg.quality)
+    _put_enum(ci, "sessionState", msg.session_state)
+    _put_enum(ci, "quality", msg.quality)
     if msg.send_period_ms is not None:
         ci.sendPeriod = msg.send_period_ms
     if msg.receive_multiplier is not None:
@@ -283,11 +287,11 @@ def encode_monitoring(msg: Monitoring, framing: Framing) -> bytes:
     ri = m.robotInfo
     ri.numberOfJoints = N_JOINTS
     if msg.safety_state is not None:
-        ri.safetyState = int(msg.safety_state)
+        _put_enum(ri, "safetyState", msg.safety_state)
     if msg.operation_mode is not None:
-        ri.operationMode = int(msg.operation_mode)
+        _put_enum(ri, "operationMode", msg.operation_mode)
     if msg.control_mode is not None:
-        ri.controlMode = int(msg.control_mode)
+        _put_enum(ri, "controlMode", msg.control_mode)
     ri.driveState.extend(int(s) for s in msg.drive_states)
     md = m.monitorData
     for field, values in (("measuredJointPosition", msg.q_measured),
@@ -307,9 +311,9 @@ def encode_monitoring(msg: Monitoring, framing: Framing) -> bytes:
         if msg.ipo.q_ipo is not None:
             _put_joints(d.jointPosition, msg.ipo.q_ipo, "ipoData.jointPosition")
         if msg.ipo.client_command_mode is not None:
-            d.clientCommandMode = int(msg.ipo.client_command_mode)
+            _put_enum(d, "clientCommandMode", msg.ipo.client_command_mode)
         if msg.ipo.overlay_type is not None:
-            d.overlayType = int(msg.ipo.overlay_type)
+            _put_enum(d, "overlayType", msg.ipo.overlay_type)
         if msg.ipo.tracking_performance is not None:
             d.trackingPerformance = msg.ipo.tracking_performance
     return _serialize(m, framing)

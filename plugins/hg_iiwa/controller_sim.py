@@ -37,8 +37,13 @@ from hgcli.config import Strict
 from hgcli.errors import HgError
 from hgcli.robot_model import read_limits
 
-from .codec import FRI_VERSIONS, Framing, FriDecodeError, decode_command, encode_monitoring
-from .codec import framing_for
+from .codec import (
+    Framing,
+    FriDecodeError,
+    decode_command,
+    encode_monitoring,
+    framing_for,
+)
 from .latency import LatencyHistogram
 from .messages import (
     Array,
@@ -56,6 +61,7 @@ from .messages import (
 )
 from .sim_backend import BackendState, KinematicBackend, RobotBackend
 from .sim_session import ControllerLifecycle, QualityMeter, QualityPolicy, Transition
+from .transport import enable_timestamps, receive_stamped
 
 log = logging.getLogger(__name__)
 
@@ -118,6 +124,11 @@ class ControllerSimConfig(Strict):
     torque_sign: Literal[1, -1] = Field(1, description="sign the joint torques are sent with")
     check_limits: bool = Field(True, description="end the overlay on a target beyond the "
                                                  "joint ranges or speeds")
+    lockstep: bool = Field(
+        False, description="in COMMANDING_ACTIVE wait for the answer before the next cycle "
+                           "(up to lockstep_timeout_s), so that the simulated robot does not "
+                           "depend on this computer's scheduling; timeliness is still rated")
+    lockstep_timeout_s: float = Field(0.5, gt=0.0, le=10.0)
     start_q_deg: list[float] | None = Field(None, min_length=7, max_length=7)
     external_torque: list[float] = Field([0.0] * 7, min_length=7, max_length=7,
                                          description="kinematic backend: [N m]")
@@ -155,7 +166,10 @@ class SimStats:
         without an on-time answer (while a session is open). echoes: ipo echoes received in
         COMMANDING_WAIT. commands: joint targets applied in COMMANDING_ACTIVE.
         missing_commands: answers in COMMANDING_ACTIVE without a joint target.
-        max_gap_cycles: longest run of COMMANDING_ACTIVE send cycles without a new target.
+        max_gap_cycles: most COMMANDING_ACTIVE send cycles between two targets, less one (0:
+        a target every cycle; with receive multiplier N, N - 1). at_last_answer: active_cycles,
+        missed_cycles and below_good_cycles when the last answer arrived (what follows is
+        the client's silence after it stopped).
         min_quality_commanding: lowest quality sent while commanding. below_good_cycles:
         commanding cycles the quality policy rated below GOOD. rejected: the reason a
         target ended the overlay, if one did. transitions: the session's state changes.
@@ -179,6 +193,7 @@ class SimStats:
     commands: int = 0
     missing_commands: int = 0
     max_gap_cycles: int = 0
+    at_last_answer: tuple[int, int, int] = (0, 0, 0)
     active_cycles: int = 0
     min_quality_commanding: Quality | None = None
     below_good_cycles: int = 0
@@ -194,6 +209,8 @@ class SimStats:
             "late": self.late, "unmatched": self.unmatched, "missed_cycles": self.missed_cycles,
             "overruns": self.overruns, "echoes": self.echoes, "commands": self.commands,
             "missing_commands": self.missing_commands, "max_gap_cycles": self.max_gap_cycles,
+            "at_last_answer": dict(zip(("active_cycles", "missed_cycles", "below_good_cycles"),
+                                       self.at_last_answer, strict=True)),
             "active_cycles": self.active_cycles,
             "min_quality_commanding": (None if self.min_quality_commanding is None
                                        else self.min_quality_commanding.name),
@@ -226,8 +243,9 @@ class ControllerSim:
         self.period_s = cfg.send_period_ms * 1e-3
         self.multiplier = max(1, cfg.receive_multiplier)
         cycles = self._cycles
+        start_s = cfg.overlay_start_s
         self.lifecycle = ControllerLifecycle(
-            overlay_start_cycles=None if cfg.overlay_start_s is None else cycles(cfg.overlay_start_s),
+            overlay_start_cycles=None if start_s is None else cycles(start_s),
             overlays=cfg.overlays, sync_cycles=cfg.sync_cycles,
             sync_timeout_cycles=max(1, cycles(cfg.sync_timeout_s)),
             overlay_cycles=(None if cfg.overlay_duration_s is None
@@ -243,11 +261,13 @@ class ControllerSim:
         self._rng = np.random.default_rng(cfg.seed + 7)
         self._requests: queue.SimpleQueue[Callable[[], None]] = queue.SimpleQueue()
         self._sock: socket.socket | None = None
+        self._stamped = False
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._error: BaseException | None = None
         self._buf = bytearray(65536)
         self._client = (cfg.client_host, cfg.client_port)
+        self._forced: tuple[Quality, int] | None = None
         self.done = threading.Event()
 
     def _cycles(self, seconds: float) -> int:
@@ -271,6 +291,7 @@ class ControllerSim:
                 raise HgError(f"fri-sim: cannot bind UDP {self.cfg.host}:{self.cfg.port}: "
                               f"{why}") from err
             sock.setblocking(False)
+            self._stamped = enable_timestamps(sock)
             self._sock = sock
         return self.address
 
@@ -337,7 +358,7 @@ class ControllerSim:
     def force_quality(self, quality: Quality, cycles: int = 1) -> None:
         """Report ``quality`` for the next ``cycles`` send cycles (the overlay then aborts)."""
         def apply() -> None:
-            self._forced = (quality, cycles)
+            self._forced = (quality, cycles)  # read at the next cycle
         self._requests.put(apply)
 
     def set_client_command_mode(self, mode: ClientCommandMode) -> None:
@@ -399,9 +420,10 @@ class ControllerSim:
         self._step_i = N
         self._last_target_cycle = 0
         self._client_seq = 0
+        self._answered = -1  # highest message sequence answered
         self._on_time_cycle = False
-        self._forced: tuple[Quality, int] | None = None
-        self._sent_at = np.full(_RING, -1.0)
+        self._forced = None
+        self._sent_at = np.zeros(_RING, dtype=np.int64)  # time.time_ns() of each send
         self._sent_seq = np.full(_RING, -1, dtype=np.int64)
         self._delayed: list[tuple[float, bytes]] = []
         self._held: bytes | None = None
@@ -442,7 +464,6 @@ class ControllerSim:
                     self._step_i += 1
                     self._target = self._from + (self._to - self._from) * (self._step_i / N)
                 bs = self.backend.step(self._target)
-                st.max_gap_cycles = max(st.max_gap_cycles, k - self._last_target_cycle)
                 if self.backend.finished and self.cfg.end_overlay_when_done:
                     self.lifecycle.request_end("the operator's scenario is over")
             else:
@@ -465,6 +486,9 @@ class ControllerSim:
                 st.overruns += 1
                 t_next = now
             self._receive_until(t_next, k)
+            if self.cfg.lockstep and state is SessionState.COMMANDING_ACTIVE:
+                self._await_answer(k, t_next + self.cfg.lockstep_timeout_s)
+                t_next = max(t_next, time.perf_counter())
             k += 1
 
     def _compose(self, k: int, state: SessionState, quality: Quality, bs: BackendState,
@@ -507,14 +531,16 @@ class ControllerSim:
             self.stats.lost_out += 1
             return
         now = time.perf_counter()
+        stamp = time.time_ns()
         if cfg.reorder and self._held is None and self._rng.random() < cfg.reorder:
             self._held = datagram
             self.stats.reordered += 1
-            self._sent_seq[slot], self._sent_at[slot] = k, now
+            self._sent_seq[slot], self._sent_at[slot] = k, stamp
             return
         out = [datagram] if self._held is None else [datagram, self._held]
         self._held = None
-        self._sent_seq[slot], self._sent_at[slot] = k, now + cfg.delay_ms * 1e-3
+        self._sent_seq[slot] = k
+        self._sent_at[slot] = stamp + int(cfg.delay_ms * 1e6)
         if cfg.delay_ms:
             self._delayed.extend((now + cfg.delay_ms * 1e-3, d) for d in out)
         else:
@@ -546,17 +572,29 @@ class ControllerSim:
             if readable:
                 self._drain(sock, k)
 
+    def _await_answer(self, k: int, deadline: float) -> None:
+        """Lockstep: receive until message ``k`` (or one of its command cycle) is answered."""
+        sock = self._sock
+        assert sock is not None
+        while self._answered < k - (self.multiplier - 1) and not self._stop.is_set():
+            wait = deadline - time.perf_counter()
+            if wait <= 0:
+                return
+            readable, _, _ = select.select([sock], [], [], min(wait, 0.05))
+            if readable:
+                self._drain(sock, k)
+
     def _drain(self, sock: socket.socket, k: int) -> None:
         while True:
             try:
-                n, sender = sock.recvfrom_into(self._buf)
+                n, sender, arrived, _ = receive_stamped(sock, self._buf, self._stamped)
             except (BlockingIOError, InterruptedError):
                 return
             except OSError:  # e.g. ICMP port unreachable reported on some systems
                 continue
-            self._on_datagram(bytes(self._buf[:n]), sender, time.perf_counter(), k)
+            self._on_datagram(bytes(self._buf[:n]), sender, arrived, k)
 
-    def _on_datagram(self, datagram: bytes, sender: tuple[str, int], arrived: float,
+    def _on_datagram(self, datagram: bytes, sender: tuple[str, int], arrived_ns: int,
                      k: int) -> None:
         st = self.stats
         if (sender[0], sender[1]) != self._client:
@@ -571,10 +609,12 @@ class ControllerSim:
             st.invalid[err.kind] += 1
             return
         st.received += 1
+        st.at_last_answer = (st.active_cycles, st.missed_cycles, st.below_good_cycles)
         self._client_seq = cmd.sequence
+        self._answered = max(self._answered, cmd.reflected_sequence)
         slot = cmd.reflected_sequence % _RING
         if self._sent_seq[slot] == cmd.reflected_sequence:
-            latency = arrived - self._sent_at[slot]
+            latency = (arrived_ns - int(self._sent_at[slot])) * 1e-9
             st.latency.add(max(latency, 0.0))
             if latency <= self.late_s:
                 st.on_time += 1
@@ -603,7 +643,8 @@ class ControllerSim:
                 return
             self._from, self._to, self._step_i = self._target.copy(), cmd.q.copy(), 0
             st.commands += 1
-            self._last_target_cycle = k + 1
+            st.max_gap_cycles = max(st.max_gap_cycles, k - self._last_target_cycle - 1)
+            self._last_target_cycle = k
 
     def _violation(self, q: Array) -> str | None:
         lim = self._limits

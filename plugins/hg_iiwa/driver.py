@@ -39,12 +39,18 @@ from hgcli.errors import DriverError
 from hgcli.plugin_api import PluginContext, RobotDriver, RobotState
 from hgcli.robot_model import JOINT_NAMES, read_limits
 
-from .codec import Framing, FriDecodeError, decode_monitoring, encode_command, framing_for
-from .codec import sniff_framing
+from .codec import (
+    Framing,
+    FriDecodeError,
+    decode_monitoring,
+    encode_command,
+    framing_for,
+    sniff_framing,
+)
 from .latency import LatencyHistogram
 from .messages import Array, Command, Monitoring, Quality, SafetyState, SessionState
 from .session import ClientSession, Reaction
-from .transport import UdpTransport
+from .transport import Datagram, UdpTransport
 
 log = logging.getLogger(__name__)
 
@@ -136,7 +142,7 @@ class IiwaDriver(RobotDriver):
     def _reset(self) -> None:
         self._session = ClientSession(command_period_s=self.context.period)
         self._framing: Framing | None = self._fixed_framing
-        self._pending: tuple[Reaction, float] | None = None
+        self._pending: tuple[Reaction, Datagram] | None = None
         self._last_command: Array | None = None
         self._state: RobotState | None = None
         self._last_msg: Monitoring | None = None
@@ -147,11 +153,12 @@ class IiwaDriver(RobotDriver):
         self._superseded = 0
         self._commands = 0
         self._latency = LatencyHistogram()
+        self._processing = LatencyHistogram()
         self._transitions: list[str] = []
         self._stamp0: tuple[int, int] | None = None
         self._seq0: int | None = None
         self._start_deadline = float("inf")
-        self._carry: tuple[Reaction, float] | None = None  # the first message, from _open
+        self._carry: tuple[Reaction, Datagram] | None = None  # the first message, from _open
 
     # -- life cycle -------------------------------------------------------------------------
     def bind(self) -> tuple[str, int]:
@@ -218,10 +225,10 @@ class IiwaDriver(RobotDriver):
         if self._pending is not None:  # the loop did not command the last tick: hold
             self._answer_pending(self._last_command)
         while True:
-            reaction, arrived = self._carry or self._receive(self.cfg.receive_timeout_s)
+            reaction, datagram = self._carry or self._receive(self.cfg.receive_timeout_s)
             self._carry = None
             if reaction.wants_command:
-                reaction, arrived = self._drain(reaction, arrived)
+                reaction, datagram = self._drain(reaction, datagram)
                 break
             if reaction.due:
                 self._send(self._session.answer(reaction))
@@ -234,7 +241,7 @@ class IiwaDriver(RobotDriver):
             assert msg.ipo is not None and msg.ipo.q_ipo is not None  # see _missing()
             self._last_command = msg.ipo.q_ipo.copy()
         self._active = True
-        self._pending = (reaction, arrived)
+        self._pending = (reaction, datagram)
         self._state = self._make_state(msg)
         return self._state
 
@@ -263,7 +270,7 @@ class IiwaDriver(RobotDriver):
         msg = self._last_msg
         if msg is None or msg.q_measured is None:
             raise DriverError("iiwa: no robot state received yet")
-        return self._make_state(msg)
+        return self._make_state(msg, anchor=False)
 
     def status(self) -> dict[str, Any]:
         host, port = self._transport.peer
@@ -281,14 +288,21 @@ class IiwaDriver(RobotDriver):
             "superseded": self._superseded,
             "transitions": list(self._transitions),
             "answer_latency_us": self._latency.summary_us(),
+            "processing_latency_us": self._processing.summary_us(),
             "late_answers": self._latency.count_above(self._send_period_s()),
             "ended": self._ended,
         }
 
     @property
     def latency(self) -> LatencyHistogram:
-        """Datagram in -> command out [s] of every COMMANDING_ACTIVE answer."""
+        """Datagram in -> command out [s] of every COMMANDING_ACTIVE answer: from the
+        datagram's arrival in the kernel to the hand-over of the answer to ``sendto``."""
         return self._latency
+
+    @property
+    def processing(self) -> LatencyHistogram:
+        """As :attr:`latency`, but from the return of the receive call [s]."""
+        return self._processing
 
     # -- receiving ----------------------------------------------------------------------------
     def _decode(self, datagram: bytes) -> Monitoring | None:
@@ -308,36 +322,35 @@ class IiwaDriver(RobotDriver):
             self._framing = framing
         return msg
 
-    def _poll(self, timeout_s: float) -> tuple[Reaction, float] | None:
+    def _poll(self, timeout_s: float) -> tuple[Reaction, Datagram] | None:
         """The next valid, non-stale message within ``timeout_s`` [s], observed; or None."""
         deadline = time.perf_counter() + timeout_s
         while True:
             got = self._transport.receive(max(0.0, deadline - time.perf_counter()))
             if got is None:
                 return None
-            datagram, arrived = got
-            msg = self._decode(datagram)
+            msg = self._decode(got.data)
             if msg is None:
                 continue
             reaction = self._session.receive(msg)
             if reaction.stale:
                 continue
             self._observe(reaction)
-            return reaction, arrived
+            return reaction, got
 
-    def _receive(self, timeout_s: float) -> tuple[Reaction, float]:
+    def _receive(self, timeout_s: float) -> tuple[Reaction, Datagram]:
         got = self._poll(timeout_s)
         if got is None:
             raise self._fail(self._silence(timeout_s))
         return got
 
-    def _drain(self, reaction: Reaction, arrived: float) -> tuple[Reaction, float]:
+    def _drain(self, reaction: Reaction, datagram: Datagram) -> tuple[Reaction, Datagram]:
         """Newer messages already queued that want a command supersede ``reaction``."""
         while (got := self._poll(0.0)) is not None:
             if got[0].wants_command:
                 self._superseded += 1
-                reaction, arrived = got
-        return reaction, arrived
+                reaction, datagram = got
+        return reaction, datagram
 
     def _observe(self, reaction: Reaction) -> None:
         """Record the message; stop on a state, quality, safety or mode the driver cannot run."""
@@ -386,40 +399,41 @@ class IiwaDriver(RobotDriver):
         return text
 
     # -- answering ----------------------------------------------------------------------------
-    def _send(self, cmd: Command) -> float:
+    def _send(self, cmd: Command) -> int:
         return self._transport.send(encode_command(cmd, self._framing or Framing.RAW))
 
     def _answer_pending(self, q: Array | None) -> None:
         assert self._pending is not None
-        reaction, arrived = self._pending
+        reaction, datagram = self._pending
         self._pending = None
         target = q if q is not None else self._last_command
         sent = self._send(self._session.answer(reaction, target))
-        self._latency.add(sent - arrived)
+        self._latency.add((sent - datagram.arrived_ns) * 1e-9)
+        self._processing.add((sent - datagram.returned_ns) * 1e-9)
         self._commands += 1
         self._last_command = target
 
     def _check(self, q: Array) -> str | None:
         """Why ``q`` [rad] must not be sent, or None: shape, joint ranges, joint speeds."""
-        if q.shape != (7,) or not np.all(np.isfinite(q)):
+        if q.shape != (7,) or not np.isfinite(q).all():
             return f"joint command must be 7 finite values [rad], got {np.asarray(q).tolist()}"
+        in_range = (q >= self._q_min).all() and (q <= self._q_max).all()
+        dt = self._command_period_s()
+        last = self._last_command
+        if in_range and (last is None or (np.abs(q - last) <= self._qdot_max * dt).all()):
+            return None
         outside = np.flatnonzero((q < self._q_min) | (q > self._q_max))
         if outside.size:
             i = int(outside[0])
             return (f"joint command {JOINT_NAMES[i]} = {np.degrees(q[i]):.2f} deg is outside "
                     f"[{np.degrees(self._q_min[i]):.1f}, {np.degrees(self._q_max[i]):.1f}] deg "
                     f"(joint range less {self.cfg.joint_limit_margin_deg:g} deg)")
-        if self._last_command is not None:
-            dt = self._command_period_s()
-            speed = np.abs(q - self._last_command) / dt
-            fast = np.flatnonzero(speed > self._qdot_max)
-            if fast.size:
-                i = int(fast[0])
-                return (f"joint command {JOINT_NAMES[i]} moves "
-                        f"{np.degrees(abs(q[i] - self._last_command[i])):.3f} deg in "
-                        f"{dt * 1e3:g} ms: {np.degrees(speed[i]):.0f} deg/s > "
-                        f"{np.degrees(self._qdot_max[i]):.0f} deg/s")
-        return None
+        assert last is not None
+        speed = np.abs(q - last) / dt
+        i = int(np.flatnonzero(speed > self._qdot_max)[0])
+        return (f"joint command {JOINT_NAMES[i]} moves {np.degrees(abs(q[i] - last[i])):.3f} deg "
+                f"in {dt * 1e3:g} ms: {np.degrees(speed[i]):.0f} deg/s > "
+                f"{np.degrees(self._qdot_max[i]):.0f} deg/s")
 
     def _fail(self, reason: str) -> DriverError:
         """Stop commanding for good; the error to raise."""
@@ -438,14 +452,20 @@ class IiwaDriver(RobotDriver):
     def _command_period_s(self) -> float:
         return self._send_period_s() * self._session.receive_multiplier
 
-    def _make_state(self, msg: Monitoring) -> RobotState:
-        # Time 0 is the first state returned; the controller's time stamp, else its counter.
+    def _make_state(self, msg: Monitoring, anchor: bool = True) -> RobotState:
+        # Time 0 is the first state read() returns; the controller's time stamp, else its
+        # message counter.
         if self._seq0 is None:
+            if not anchor:
+                return self._state_at(msg, 0.0)
             self._seq0, self._stamp0 = msg.sequence, msg.timestamp
         if msg.timestamp is not None and self._stamp0 is not None:
             t = (msg.timestamp[0] - self._stamp0[0]) + 1e-9 * (msg.timestamp[1] - self._stamp0[1])
         else:
             t = ((msg.sequence - self._seq0) % (1 << 32)) * self._send_period_s()
+        return self._state_at(msg, t)
+
+    def _state_at(self, msg: Monitoring, t: float) -> RobotState:
         sign = float(self.cfg.torque_sign)
         zeros = np.zeros(7)
         q_ipo = msg.ipo.q_ipo if msg.ipo is not None else None

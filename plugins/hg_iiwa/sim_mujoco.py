@@ -12,10 +12,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from hg_sim.robot import SimRobot
 
 from hgcli.config import ToolConfig
 from hgcli.plugin_api import PluginContext
-from hg_sim.robot import SimRobot
 
 from .messages import Array
 from .sim_backend import BackendState

@@ -11,15 +11,67 @@ from __future__ import annotations
 import errno
 import logging
 import socket
+import struct
+import sys
 import time
+from typing import NamedTuple
 
 from hgcli.errors import DriverError
 
 log = logging.getLogger(__name__)
 
-__all__ = ["UdpTransport"]
+__all__ = ["Datagram", "UdpTransport", "enable_timestamps", "receive_stamped"]
 
 _BUFFER = 65536  # larger than any datagram: an oversized one arrives whole and is counted
+#: SO_TIMESTAMPNS (Linux: 35; Python does not export it): the kernel stamps each datagram's
+#: arrival (CLOCK_REALTIME, ns), so latencies include the time until the process woke up.
+_SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", 35 if sys.platform.startswith("linux")
+                          else None)
+_TIMESPEC = struct.Struct("@qq")
+_ANCILLARY = socket.CMSG_SPACE(_TIMESPEC.size) if hasattr(socket, "CMSG_SPACE") else 0
+
+
+class Datagram(NamedTuple):
+    """One received datagram.
+
+    Attributes:
+        data: its bytes.
+        arrived_ns: when the kernel received it (``time.time_ns`` clock; without kernel time
+            stamps, when the receive call returned).
+        returned_ns: when the receive call returned (``time.time_ns`` clock).
+    """
+
+    data: bytes
+    arrived_ns: int
+    returned_ns: int
+
+
+def enable_timestamps(sock: socket.socket) -> bool:
+    """Ask the kernel to stamp arrivals (:func:`receive_stamped` reads them); False if not."""
+    if _SO_TIMESTAMPNS is None or not _ANCILLARY:
+        return False
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, _SO_TIMESTAMPNS, 1)
+    except OSError:
+        return False
+    return True
+
+
+def receive_stamped(sock: socket.socket, buf: bytearray, stamped: bool
+                    ) -> tuple[int, tuple[str, int], int, int]:
+    """``recvfrom_into`` with the arrival time: (size, sender, arrived_ns, returned_ns)."""
+    if not stamped:
+        n, sender = sock.recvfrom_into(buf)
+        now = time.time_ns()
+        return n, sender, now, now
+    n, ancillary, _, sender = sock.recvmsg_into([buf], _ANCILLARY)
+    now = time.time_ns()
+    arrived = now
+    for level, kind, data in ancillary:
+        if level == socket.SOL_SOCKET and kind == _SO_TIMESTAMPNS and len(data) >= _TIMESPEC.size:
+            sec, nsec = _TIMESPEC.unpack_from(data)
+            arrived = min(sec * 1_000_000_000 + nsec, now)
+    return n, sender, arrived, now
 
 
 class UdpTransport:
@@ -46,6 +98,7 @@ class UdpTransport:
         self.foreign = 0
         self.last_foreign: tuple[str, int] | None = None
         self._sock: socket.socket | None = None
+        self._stamped = False
         self._buf = bytearray(_BUFFER)
         self._view = memoryview(self._buf)
 
@@ -72,6 +125,7 @@ class UdpTransport:
                 why = err.strerror or str(err)
             raise DriverError(f"cannot bind UDP {host}:{port} for FRI: {why}") from err
         self._sock = sock
+        self._stamped = enable_timestamps(sock)
         return self.address
 
     def close(self) -> None:
@@ -88,8 +142,8 @@ class UdpTransport:
         return host, port
 
     # -- datagrams --------------------------------------------------------------------------
-    def receive(self, timeout_s: float) -> tuple[bytes, float] | None:
-        """The next datagram from the peer and its arrival time (``time.perf_counter`` [s]).
+    def receive(self, timeout_s: float) -> Datagram | None:
+        """The next datagram from the peer.
 
         Datagrams from other senders are counted and skipped. Returns None when nothing from
         the peer arrives within ``timeout_s`` [s] (0: only what is already queued).
@@ -105,30 +159,29 @@ class UdpTransport:
                     sock.setblocking(False)
                 else:
                     sock.settimeout(remaining)
-                n, sender = sock.recvfrom_into(self._buf)
+                n, sender, arrived, returned = receive_stamped(sock, self._buf, self._stamped)
             except (BlockingIOError, TimeoutError):
                 return None
             except OSError as err:
                 raise DriverError(f"FRI socket receive failed: {err.strerror or err}") from err
-            arrived = time.perf_counter()
             if sender[0] == self.peer[0] and sender[1] == self.peer[1]:
                 self.received += 1
-                return bytes(self._view[:n]), arrived
+                return Datagram(bytes(self._view[:n]), arrived, returned)
             self.foreign += 1
             self.last_foreign = (sender[0], sender[1])
 
-    def send(self, datagram: bytes) -> float:
+    def send(self, datagram: bytes) -> int:
         """Send one datagram to the peer.
 
         Returns:
-            the time it was handed to the socket (``time.perf_counter`` [s]), taken just
-            before the system call: on loopback the call may return only after the woken
-            receiver has run, which is not this side's latency.
+            the time it was handed to the socket (``time.time_ns`` clock), taken just before
+            the system call: on loopback the call may return only after the woken receiver
+            has run, which is not this side's latency.
         """
         sock = self._sock
         if sock is None:
             raise DriverError("FRI socket is not open")
-        handed = time.perf_counter()
+        handed = time.time_ns()
         try:
             sock.sendto(datagram, self.peer)
         except OSError as err:

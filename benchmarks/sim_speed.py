@@ -1,0 +1,87 @@
+"""Simulation speed and memory: real-time factor of `hg guide --robot sim`, resident memory growth.
+
+1. The paper scenario headless, rerun off and rerun saving to a file: real-time factor =
+   simulated time / wall time.
+2. ``--minutes`` of simulated guiding back and forth at 1 kHz (the back-and-forth scenario),
+   resident memory sampled every 10 s of simulated time: growth from the first minute to the end.
+
+Run: ``.venv/bin/python benchmarks/sim_speed.py [--minutes 10]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+from common import ROOT, rss_mb
+
+from hgcli import session
+from hgcli.cli.common import default_guide_config, default_scenario
+from hgcli.guiding import GuideRequest, run_guide
+
+
+class MemorySink:
+    def __init__(self) -> None:
+        self.samples: list[tuple[float, float]] = []
+        self._next = 0.0
+
+    def write(self, tick) -> None:  # type: ignore[no-untyped-def]
+        if tick.state.time >= self._next:
+            self.samples.append((tick.state.time, rss_mb()))
+            self._next += 10.0
+
+    def close(self) -> None:
+        pass
+
+
+def run(out: Path, scenario: str, duration: float | None = None, rerun: bool = False,
+        sinks: list | None = None) -> tuple[float, float]:  # type: ignore[type-arg]
+    extra = list(sinks or [])
+    if rerun:
+        from hgcli.viz.options import RerunOptions
+        from hgcli.viz.sink import open_sink
+
+        options = RerunOptions.from_cli("save", out / "run.rrd", None)
+        sink = open_sink(options, out, session.load_tool("default"), "benchmark")
+        if sink is not None:
+            extra.append(sink)
+    req = GuideRequest(robot="sim", wrench="ft", tool=session.load_tool("default"),
+                       guide=session.load_guide_config(default_guide_config("ft")),
+                       scenario=default_scenario("sim", scenario), out=out, duration=duration,
+                       extra_sinks=extra)
+    t0 = time.perf_counter()
+    summary = run_guide(req)
+    return summary["duration_s"], time.perf_counter() - t0
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--minutes", type=float, default=10.0)
+    args = ap.parse_args(argv)
+    with tempfile.TemporaryDirectory() as tmp:
+        sim, wall = run(Path(tmp) / "a", "paper")
+        print(f"- paper scenario, rerun off: {sim:.2f} s simulated in {wall:.2f} s wall: "
+              f"real-time factor **{sim / wall:.1f}**")
+        try:
+            sim, wall = run(Path(tmp) / "b", "paper", rerun=True)
+            print(f"- paper scenario, rerun saving to a file: {sim:.2f} s in {wall:.2f} s: "
+                  f"real-time factor **{sim / wall:.1f}**")
+        except (ImportError, AttributeError, TypeError) as err:
+            print(f"- paper scenario with rerun: not measured ({err})")
+        mem = MemorySink()
+        sim, wall = run(Path(tmp) / "c", "back-and-forth", duration=60.0 * args.minutes,
+                        sinks=[mem])
+        first = [m for t, m in mem.samples if t >= 60.0][:1] or [mem.samples[0][1]]
+        growth = mem.samples[-1][1] - first[0]
+        print(f"- {sim / 60:.1f} min of guiding back and forth at 1 kHz ({wall:.0f} s wall, "
+              f"real-time factor {sim / wall:.1f}): resident memory {first[0]:.0f} MB after the "
+              f"first minute, {mem.samples[-1][1]:.0f} MB at the end: growth **{growth:+.1f} MB** "
+              f"(recording included)")
+    _ = ROOT
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
