@@ -35,21 +35,19 @@ def setup(extras: str = "") -> None:
 
 
 def demo() -> None:
+    """calibrate -> guide -> evaluate on the simulator, with a sensor whose zero has drifted."""
     setup()
     hg = BIN / "hg"
     run = ROOT / "runs" / "demo"
-    steps = [[hg, "guide", "--out", run / "guide"]]
-    if (ROOT / "hgcli" / "cli" / "calibrate.py").exists():
-        steps.insert(0, [hg, "calibrate", "--tool", "default", "--output",
-                         run / "tool-calibrated.toml"])
-        steps[1] += ["--tool", run / "tool-calibrated.toml"]
-    if (ROOT / "hgcli" / "cli" / "evaluate.py").exists():
-        steps.append([hg, "evaluate", "report", run / "guide" / "recording.csv", "-o",
-                      run / "report"])
-    for step in steps:
-        sh(*step)
-    if (run / "report").exists():
-        print(f"\nOpen the report: {run / 'report' / 'report.html'}")
+    sim = ["--robot-config", ROOT / "configs/sim/demo-robot.toml",
+           "--wrench-config", ROOT / "configs/sim/demo-sensor.toml"]
+    tool = run / "tool-calibrated.toml"
+    sh(hg, "calibrate", "--tool", "default", "--output", tool, "--out", run / "calibrate", *sim)
+    sh(hg, "guide", "--tool", tool, "--out", run / "guide", *sim)
+    sh(hg, "guide", "--tool", tool, "--mode", "free", "--out", run / "guide-free", *sim)
+    sh(hg, "evaluate", "report", run / "guide" / "recording.csv",
+       run / "guide-free" / "recording.csv", "-o", run / "report")
+    print(f"\nOpen the report: {run / 'report' / 'report.html'}")
 
 
 def test() -> None:

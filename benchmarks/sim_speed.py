@@ -15,6 +15,8 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 from common import ROOT, rss_mb
 
 from hgcli import session
@@ -73,6 +75,18 @@ def main(argv: list[str] | None = None) -> int:
         mem = MemorySink()
         sim, wall = run(Path(tmp) / "c", "back-and-forth", duration=60.0 * args.minutes,
                         sinks=[mem])
+        from hgcli.recording import read_recording
+
+        rec = read_recording(Path(tmp) / "c" / "recording.csv")
+        p = rec.tcp_position
+        rest = np.nonzero(np.linalg.norm(rec.block("", ["vx", "vy", "vz"]), axis=1) == 0)[0]
+        home = rest[rest > 0][-1] if len(rest) else len(p) - 1
+        drift = np.abs(p[home] - p[0]) * 1e3
+        dev = np.abs(p - p[0]).max(axis=0) * 1e3
+        print(f"- locked axes after {sim / 60:.1f} min of guiding back and forth along y "
+              f"({int(np.ptp(p[:, 1]) * 1e3)} mm strokes): x and z at rest "
+              f"{drift[0]:.4f} mm and {drift[2]:.4f} mm from the start; max cross-axis deviation "
+              f"during the run x {dev[0]:.4f} mm, z {dev[2]:.4f} mm")
         first = [m for t, m in mem.samples if t >= 60.0][:1] or [mem.samples[0][1]]
         growth = mem.samples[-1][1] - first[0]
         print(f"- {sim / 60:.1f} min of guiding back and forth at 1 kHz ({wall:.0f} s wall, "
