@@ -49,9 +49,9 @@ def test_limit_margin_never_crosses(q0, qdot0) -> None:
     s = ik.limit_margin_scale(q, qdot, q_min, q_max, np.deg2rad(10.0), hard)
     assert 0.0 <= s <= 1.0
     # Within the hard margin, motion towards the limit is stopped.
-    if qdot0 > 0 and q_max[0] - q0 <= hard:
+    if qdot0 > 1e-12 and q_max[0] - q0 <= hard:
         assert s == 0.0
-    if qdot0 < 0 and q0 - q_min[0] <= hard:
+    if qdot0 < -1e-12 and q0 - q_min[0] <= hard:
         assert s == 0.0
 
 

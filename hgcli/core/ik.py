@@ -75,6 +75,8 @@ def nullspace_velocity(
     """
     pull = gain * (q_rest - q)
     to_max, to_min = q_max - q, q - q_min
+    if min(to_max.min(), to_min.min()) >= soft_margin:
+        return nullspace @ pull
     push = np.where(to_max < soft_margin, -(soft_margin - to_max), 0.0)
     push = push + np.where(to_min < soft_margin, soft_margin - to_min, 0.0)
     return nullspace @ (pull + 4.0 * gain * push)
@@ -96,17 +98,12 @@ def limit_margin_scale(
     TCP keeps its direction), so the operator feels the damping rise; the joint approaches the
     hard margin exponentially and never crosses it. Motion away from a limit is not slowed.
     """
-    scale = 1.0
     span = max(soft_margin - hard_margin, 1e-9)
-    for i in range(len(q)):
-        if qdot[i] > 1e-12:
-            distance = q_max[i] - q[i]
-        elif qdot[i] < -1e-12:
-            distance = q[i] - q_min[i]
-        else:
-            continue
-        scale = min(scale, max(0.0, (distance - hard_margin) / span))
-    return scale
+    distance = np.where(qdot > 0.0, q_max - q, q - q_min)
+    towards = np.abs(qdot) > 1e-12
+    if not towards.any():
+        return 1.0
+    return float(min(1.0, max(0.0, (float(distance[towards].min()) - hard_margin) / span)))
 
 
 def singularity_scale(sigma: float, sigma_previous: float, sigma_slow: float,

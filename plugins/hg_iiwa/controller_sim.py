@@ -421,7 +421,9 @@ class ControllerSim:
         self._last_target_cycle = 0
         self._client_seq = 0
         self._answered = -1  # highest message sequence answered
-        self._on_time_cycle = False
+        self._on_time = np.zeros(_RING, dtype=bool)  # message answered within late_s
+        # a message is judged once it can no longer be answered on time: `lag` cycles later
+        lag = int(np.ceil(self.late_s / T - 1e-9)) + 1
         self._forced = None
         self._sent_at = np.zeros(_RING, dtype=np.int64)  # time.time_ns() of each send
         self._sent_seq = np.full(_RING, -1, dtype=np.int64)
@@ -438,11 +440,14 @@ class ControllerSim:
                     self._requests.get_nowait()()
                 except queue.Empty:
                     break
-            if k > 0 and k % N == 0:
+            last = k - lag  # the newest message that can be judged
+            if last >= 0 and last % N == N - 1:
+                slots = np.arange(last - N + 1, last + 1) % _RING
+                on_time = bool(self._on_time[slots].any())
+                self._on_time[slots] = False
                 if self.lifecycle.state is not SessionState.IDLE:
-                    self.meter.add(self._on_time_cycle)
-                    st.missed_cycles += not self._on_time_cycle
-                self._on_time_cycle = False
+                    self.meter.add(on_time)
+                    st.missed_cycles += not on_time
             previous = self.lifecycle.state
             state = self.lifecycle.step(k, reported)
             if len(self.lifecycle.transitions) != len(st.transitions):
@@ -618,7 +623,7 @@ class ControllerSim:
             st.latency.add(max(latency, 0.0))
             if latency <= self.late_s:
                 st.on_time += 1
-                self._on_time_cycle = True
+                self._on_time[slot] = True
             else:
                 st.late += 1
         else:
