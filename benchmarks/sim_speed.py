@@ -79,9 +79,8 @@ def main(argv: list[str] | None = None) -> int:
 
         rec = read_recording(Path(tmp) / "c" / "recording.csv")
         p = rec.tcp_position
-        rest = np.nonzero(np.linalg.norm(rec.block("", ["vx", "vy", "vz"]), axis=1) == 0)[0]
-        home = rest[rest > 0][-1] if len(rest) else len(p) - 1
-        drift = np.abs(p[home] - p[0]) * 1e3
+        # Locked coordinates (x, z) at the end of the run, at rest, against the start.
+        drift = np.abs(p[-1] - p[0]) * 1e3
         dev = np.abs(p - p[0]).max(axis=0) * 1e3
         print(f"- locked axes after {sim / 60:.1f} min of guiding back and forth along y "
               f"({int(np.ptp(p[:, 1]) * 1e3)} mm strokes): x and z at rest "

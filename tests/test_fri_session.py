@@ -210,3 +210,24 @@ def test_any_message_sequence_keeps_the_counters_consistent(steps: list) -> None
             assert cmd.sequence == s.answered - 1
         assert not (r.due and r.stale)
     assert s.received + s.stale == len(steps)
+
+
+@pytest.mark.parametrize("module", ["codec", "session", "messages", "sim_session", "latency"])
+def test_codec_and_sessions_are_pure(module: str) -> None:
+    """No socket, clock, thread or simulator in the protocol's pure modules."""
+    import ast
+    import importlib
+    from pathlib import Path
+
+    path = importlib.import_module(f"hg_iiwa.{module}").__file__
+    assert path is not None
+    tree = ast.parse(Path(path).read_text(encoding="utf-8"))
+    imported = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            imported |= {a.name.split(".")[0] for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            imported.add(node.module.split(".")[0])
+    forbidden = {"socket", "time", "select", "selectors", "threading", "asyncio", "mujoco",
+                 "datetime", "logging"}
+    assert not imported & forbidden, imported & forbidden

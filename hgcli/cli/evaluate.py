@@ -100,7 +100,10 @@ def report(
     if viz_options.enabled:
         from hgcli.viz.replay import replay_recordings
 
-        for stream in replay_recordings(recordings, viz_options, out):
+        from hgcli.evaluate import recording_path
+
+        for stream in replay_recordings([recording_path(r) for r in recordings], viz_options,
+                                        out):
             typer.echo(f"rerun: {stream.describe()}")
     if len(results) > 1:
         typer.echo(format_comparison(results))

@@ -289,7 +289,7 @@ class IiwaDriver(RobotDriver):
             "transitions": list(self._transitions),
             "answer_latency_us": self._latency.summary_us(),
             "processing_latency_us": self._processing.summary_us(),
-            "late_answers": self._latency.count_above(self._send_period_s()),
+            "late_answers": self._latency.count_above(self._command_period_s()),
             "ended": self._ended,
         }
 
@@ -439,7 +439,7 @@ class IiwaDriver(RobotDriver):
         """Stop commanding for good; the error to raise."""
         self._ended = reason
         self._pending = None
-        log.warning("iiwa: %s", reason)
+        log.info("iiwa: stopped: %s", reason)  # the caller shows the reason
         return DriverError(reason)
 
     # -- state --------------------------------------------------------------------------------
