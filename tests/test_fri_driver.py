@@ -5,6 +5,7 @@ from __future__ import annotations
 import socket
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -230,6 +231,34 @@ def test_a_controller_in_the_wrong_mode_is_never_commanded(sim: dict, text: str)
         controller.wait_for(lambda c: c.state is not SessionState.COMMANDING_WAIT, 3.0)
         st = controller.stats
     assert st.echoes == 0 and st.commands == 0 and st.active_cycles == 0
+
+
+def test_hold_keeps_the_overlay_alive_while_the_caller_is_busy() -> None:
+    with link() as (drv, sim):
+        s = hold_loop(drv, 5)[-1]
+        drv.read()
+        drv.hold(s.q_commanded)
+        n = sim.stats.commands
+        busy_until = time.perf_counter() + 0.5
+        while time.perf_counter() < busy_until:  # pure Python: the caller holds the GIL
+            sum(i * i for i in range(2000))
+        kept = sim.stats.commands - n
+        hold_loop(drv, 5)  # and commanding goes on
+        assert np.allclose(sim.last_target, s.q_commanded)
+        aborted = [t for t in sim.stats.transitions if "aborted" in t.reason]
+    assert kept >= 60  # ~100 cycles of 5 ms
+    assert not aborted and sim.stats.min_quality_commanding >= Quality.GOOD
+
+
+def test_the_overlay_ending_during_a_hold_stops_the_driver() -> None:
+    with link() as (drv, sim):
+        s = hold_loop(drv, 5)[-1]
+        drv.hold(s.q_commanded)
+        sim.end_overlay()
+        sim.wait_for(lambda c: c.state is SessionState.MONITORING_READY, 2.0)
+        time.sleep(0.05)
+        with pytest.raises(DriverError, match="left COMMANDING_ACTIVE for MONITORING_READY"):
+            drv.read()
 
 
 def test_no_overlay_within_the_start_timeout() -> None:

@@ -33,7 +33,7 @@ def fri_sim(
                                                                  "(default 127.0.0.1)."),
     client_port: int = typer.Option(None, "--client-port", help="FRI client port "
                                                                  "(default 30200)."),
-    send_period: int = typer.Option(None, "--send-period", help="Send period [ms], 1-100 "
+    send_period: int = typer.Option(None, "--send-period", help="Send period in ms, 1-100 "
                                                                  "(default 1)."),
     receive_multiplier: int = typer.Option(None, "--receive-multiplier",
                                            help="The client answers every N-th message."),
@@ -47,10 +47,10 @@ def fri_sim(
                                           "cartesian-impedance, none."),
     loss: float = typer.Option(None, "--loss", help="Fraction of monitoring messages lost."),
     answer_loss: float = typer.Option(None, "--answer-loss", help="Fraction of answers lost."),
-    delay: float = typer.Option(None, "--delay", help="Extra delay of each message [ms]."),
+    delay: float = typer.Option(None, "--delay", help="Extra delay of each message, ms."),
     reorder: float = typer.Option(None, "--reorder", help="Chance a message is reordered."),
     overlay_duration: float = typer.Option(None, "--overlay-duration",
-                                           help="End the overlay after this long [s]."),
+                                           help="End the overlay after this many seconds."),
     overlays: int = typer.Option(None, "--overlays", help="Overlays to run (default 1)."),
     backend: str = typer.Option("mujoco", "--backend",
                                 help="mujoco (the simulation with a simulated operator) or "
@@ -61,19 +61,20 @@ def fri_sim(
     tool: str = common.TOOL,
     sim_config: Path = SIM_CONFIG,
     config: Path = CONFIG,
-    duration: float = typer.Option(None, "--duration", help="Stop after this long [s]."),
+    duration: float = typer.Option(None, "--duration", help="Stop after this many seconds."),
     realtime_priority: int = typer.Option(
         None, "--realtime-priority", help="Run SCHED_FIFO at this priority (1-99; Linux, "
                                           "needs CAP_SYS_NICE)."),
     stats_json: Path = STATS_JSON,
     seed: int = common.SEED,
 ) -> None:
-    """Simulate the robot's Sunrise controller for the `iiwa` robot, on this computer.
+    """Simulate the robot's Sunrise controller, to dry-run the `iiwa` robot.
 
-    Opens an FRI session towards the client (the `iiwa` robot of hg guide or hg calibrate),
-    starts a joint overlay once the client answers, applies its joint targets to the robot
-    simulation and ends when the overlay and the session are over (or on Ctrl-C). The client
-    needs controller_port = the --port here (docs/fri/loopback.toml).
+    Opens an FRI session towards the client (hg guide or hg calibrate with
+    --robot iiwa), starts a joint overlay once the client answers, applies its
+    joint targets to the simulated robot and ends when the overlay and the
+    session are over, or on Ctrl-C. The client needs controller_port = --port
+    (docs/fri/loopback.toml); docs/fri.md lists every option.
     """
     from hg_iiwa.controller_sim import ControllerSim, ControllerSimConfig
 

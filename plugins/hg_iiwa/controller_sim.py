@@ -179,7 +179,7 @@ class ControllerSim:
             time.sleep(0.002)
         return predicate(self)
 
-    # -- requests (any thread; applied at the next cycle) -------------------------------------------
+    # -- requests (any thread; applied at the next cycle) ------------------------------------
     def start_overlay(self) -> None:
         self._requests.put(self.lifecycle.request_overlay)
 
@@ -212,7 +212,8 @@ class ControllerSim:
         self.done.clear()
         if self.cfg.realtime_priority is not None:
             try:
-                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.cfg.realtime_priority))
+                priority = os.sched_param(self.cfg.realtime_priority)
+                os.sched_setscheduler(0, os.SCHED_FIFO, priority)
             except (AttributeError, OSError) as err:
                 raise HgError(f"fri-sim: realtime_priority {self.cfg.realtime_priority}: "
                               f"{getattr(err, 'strerror', None) or err}") from err
@@ -234,6 +235,7 @@ class ControllerSim:
         self._last_target_cycle = 0
         self._client_seq = 0
         self._answered = -1  # the newest message answered
+        self._wanted = 0  # lockstep: the message whose answer is awaited
         self._on_time = np.zeros(_RING, dtype=bool)  # message answered within late_s
         # a message is judged once it can no longer be answered on time: `lag` cycles later
         lag = int(np.ceil(self.late_s / T - 1e-9)) + 1
@@ -269,11 +271,14 @@ class ControllerSim:
                 t_next = now
             self.link.receive_until(t_next, self._on_datagram)
             if self.cfg.lockstep and state is SessionState.COMMANDING_ACTIVE:
-                wanted = k - (N - 1)
+                self._wanted = k - (N - 1)  # an answer to this command cycle
                 self.link.receive_until(t_next + self.cfg.lockstep_timeout_s, self._on_datagram,
-                                        done=lambda w=wanted: self._answered >= w)
+                                        done=self._cycle_answered)
                 t_next = max(t_next, time.perf_counter())
             k += 1
+
+    def _cycle_answered(self) -> bool:
+        return self._answered >= self._wanted
 
     def _judge(self, last: int, n: int) -> None:
         """Rate the command cycle that ends with message ``last`` (if one does)."""

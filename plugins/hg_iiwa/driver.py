@@ -24,17 +24,16 @@ It never imports MuJoCo.
 
 from __future__ import annotations
 
-import ipaddress
 import logging
 import os
+import sys
+import threading
 import time
 from collections import Counter
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
-from pydantic import Field, field_validator
 
-from hgcli.config import Strict
 from hgcli.errors import DriverError
 from hgcli.plugin_api import PluginContext, RobotDriver, RobotState
 from hgcli.robot_model import JOINT_NAMES, read_limits
@@ -49,6 +48,7 @@ from .codec import (
 )
 from .latency import LatencyHistogram
 from .messages import Array, Command, Monitoring, Quality, SafetyState, SessionState
+from .options import IiwaConfig
 from .session import ClientSession, Reaction
 from .transport import Datagram, UdpTransport
 
@@ -57,49 +57,6 @@ log = logging.getLogger(__name__)
 __all__ = ["IiwaConfig", "IiwaDriver"]
 
 _MAX_TRANSITIONS = 64  # kept for the run summary
-
-
-class IiwaConfig(Strict):
-    """Options of the `iiwa` robot (``--robot-config`` TOML); docs/fri.md explains each."""
-
-    controller_host: str = Field(
-        "127.0.0.1", description="IPv4 address of the Sunrise controller (KONI port); the "
-                                 "default is the loopback simulator of `hg fri-sim`")
-    controller_port: int = Field(30200, ge=1, le=65535,
-                                 description="port the controller sends from")
-    client_host: str = Field("0.0.0.0", description="local address to bind (0.0.0.0: all)")
-    client_port: int = Field(30200, ge=0, le=65535,
-                             description="local port the controller sends to (0: any free)")
-    fri_version: Literal["auto", "1.11", "1.14", "1.15", "1.16", "2.5", "2.7"] = Field(
-        "auto", description="controller FRI version; 'auto' detects the framing from the "
-                            "first datagram (2.7: length + CRC-32, earlier: raw)")
-    connect_timeout_s: float = Field(10.0, gt=0.0, le=600.0,
-                                     description="wait this long for the first datagram [s]")
-    start_timeout_s: float = Field(120.0, gt=0.0, le=3600.0,
-                                   description="wait this long for COMMANDING_ACTIVE [s]")
-    receive_timeout_s: float = Field(0.1, gt=0.0, le=10.0,
-                                     description="stop if nothing arrives for this long [s]")
-    torque_sign: Literal[1, -1] = Field(
-        1, description="multiplies measuredTorque and externalTorque so that "
-                       "tau_external = J^T w_ext (docs/fri.md, 'Torque sign')")
-    joint_limit_margin_deg: float = Field(
-        1.0, ge=0.0, le=10.0, description="commands stay this far inside the joint ranges [deg]")
-    joint_speed_fraction: float = Field(
-        1.0, gt=0.0, le=1.0, description="commands move at most this fraction of the joint "
-                                         "speed limits")
-    realtime_priority: int | None = Field(
-        None, ge=1, le=99, description="run the control thread SCHED_FIFO at this priority "
-                                       "while open (Linux; needs CAP_SYS_NICE or an rtprio "
-                                       "limit); None: normal scheduling")
-
-    @field_validator("controller_host", "client_host")
-    @classmethod
-    def _ipv4(cls, value: str) -> str:
-        try:
-            return str(ipaddress.IPv4Address(value))
-        except ValueError as err:
-            raise ValueError(f"{value!r} is not an IPv4 address (FRI uses IPv4 literals)") \
-                from err
 
 
 def _missing(msg: Monitoring) -> str | None:
@@ -159,6 +116,10 @@ class IiwaDriver(RobotDriver):
         self._seq0: int | None = None
         self._start_deadline = float("inf")
         self._carry: tuple[Reaction, Datagram] | None = None  # the first message, from _open
+        self._keeper: threading.Thread | None = None
+        self._keeper_stop = threading.Event()
+        self._held: Array | None = None
+        self._switch_interval: float | None = None
 
     # -- life cycle -------------------------------------------------------------------------
     def bind(self) -> tuple[str, int]:
@@ -180,6 +141,7 @@ class IiwaDriver(RobotDriver):
                  self._carry[0].state.name, self._framing.value if self._framing else "?")
 
     def close(self) -> None:
+        self._stop_keeper()
         super().close()
         self._transport.close()  # also a socket bound by bind() but never opened
 
@@ -220,6 +182,7 @@ class IiwaDriver(RobotDriver):
     def read(self) -> RobotState:
         if not self.is_open:
             raise DriverError("iiwa: read() before open()")
+        self._stop_keeper()
         if self._ended is not None:
             raise DriverError(self._ended)
         if self._pending is not None:  # the loop did not command the last tick: hold
@@ -246,6 +209,7 @@ class IiwaDriver(RobotDriver):
         return self._state
 
     def command(self, q: Array) -> None:
+        self._stop_keeper()
         if self._ended is not None:
             raise DriverError(self._ended)
         if self._pending is None:
@@ -258,11 +222,58 @@ class IiwaDriver(RobotDriver):
         self._answer_pending(target)
 
     def hold(self, q: Array) -> None:
-        """Answer the current tick with ``q`` if it is a valid target, else the last one."""
-        if self._ended is not None or self._pending is None:
+        """Hold ``q`` (if it is a valid target, else the last one) until the next :meth:`read`,
+        :meth:`command` or :meth:`close`: a keep-alive thread answers every message that wants
+        a command with it, so that the caller may pause (plan, save) without the controller
+        ending the overlay. It stops like :meth:`read` would, for the same reasons."""
+        if self._ended is not None or not self._active:
             return
+        self._stop_keeper()
         target = np.asarray(q, dtype=float)
-        self._answer_pending(target if self._check(target) is None else self._last_command)
+        held = target if self._check(target) is None else self._last_command
+        if self._pending is not None:
+            self._answer_pending(held)
+        self._held = held
+        self._keeper_stop.clear()
+        # Let the keep-alive thread take the interpreter within a fraction of a send period
+        # even while the caller computes in Python (the default switch interval is 5 ms).
+        self._switch_interval = sys.getswitchinterval()
+        sys.setswitchinterval(min(self._switch_interval, 0.1 * self._send_period_s()))
+        self._keeper = threading.Thread(target=self._keep, name="iiwa-hold", daemon=True)
+        self._keeper.start()
+
+    def _keep(self) -> None:
+        """The keep-alive loop of :meth:`hold` (its own thread)."""
+        silent_since = time.perf_counter()
+        try:
+            while not self._keeper_stop.is_set() and self._ended is None:
+                got = self._poll(min(0.01, self.cfg.receive_timeout_s))
+                now = time.perf_counter()
+                if got is None:
+                    if now - silent_since > self.cfg.receive_timeout_s:
+                        raise self._fail(self._silence(self.cfg.receive_timeout_s))
+                    continue
+                silent_since = now
+                reaction, datagram = got
+                if reaction.wants_command:
+                    self._pending = (reaction, datagram)
+                    self._answer_pending(self._held)
+                elif reaction.due:
+                    self._send(self._session.answer(reaction))
+        except DriverError:
+            pass  # recorded by _fail(); the next read() raises it
+        except Exception as err:  # noqa: BLE001 - a thread must not die silently
+            self._fail(f"FRI keep-alive failed: {err}")
+
+    def _stop_keeper(self) -> None:
+        if self._keeper is None:
+            return
+        self._keeper_stop.set()
+        self._keeper.join()
+        self._keeper = None
+        if self._switch_interval is not None:
+            sys.setswitchinterval(self._switch_interval)
+            self._switch_interval = None
 
     def last_state(self) -> RobotState:
         if self._state is not None:
@@ -284,7 +295,7 @@ class IiwaDriver(RobotDriver):
             "answered": self._session.answered,
             "commands": self._commands,
             "dropped": {"foreign": self._transport.foreign, "stale": self._session.stale,
-                        **dict(self._dropped)},
+                        **dict.copy(self._dropped)},  # atomic copy: hold()'s thread counts
             "superseded": self._superseded,
             "transitions": list(self._transitions),
             "answer_latency_us": self._latency.summary_us(),

@@ -1,0 +1,55 @@
+"""Options of the `iiwa` robot (``--robot-config`` TOML; docs/fri.md explains each)."""
+
+from __future__ import annotations
+
+import ipaddress
+from typing import Literal
+
+from pydantic import Field, field_validator
+
+from hgcli.config import Strict
+
+__all__ = ["IiwaConfig"]
+
+
+class IiwaConfig(Strict):
+    """Options of the `iiwa` robot (``--robot-config`` TOML); docs/fri.md explains each."""
+
+    controller_host: str = Field(
+        "127.0.0.1", description="IPv4 address of the Sunrise controller (KONI port); the "
+                                 "default is the loopback simulator of `hg fri-sim`")
+    controller_port: int = Field(30200, ge=1, le=65535,
+                                 description="port the controller sends from")
+    client_host: str = Field("0.0.0.0", description="local address to bind (0.0.0.0: all)")
+    client_port: int = Field(30200, ge=0, le=65535,
+                             description="local port the controller sends to (0: any free)")
+    fri_version: Literal["auto", "1.11", "1.14", "1.15", "1.16", "2.5", "2.7"] = Field(
+        "auto", description="controller FRI version; 'auto' detects the framing from the "
+                            "first datagram (2.7: length + CRC-32, earlier: raw)")
+    connect_timeout_s: float = Field(10.0, gt=0.0, le=600.0,
+                                     description="wait this long for the first datagram [s]")
+    start_timeout_s: float = Field(120.0, gt=0.0, le=3600.0,
+                                   description="wait this long for COMMANDING_ACTIVE [s]")
+    receive_timeout_s: float = Field(0.1, gt=0.0, le=10.0,
+                                     description="stop if nothing arrives for this long [s]")
+    torque_sign: Literal[1, -1] = Field(
+        1, description="multiplies measuredTorque and externalTorque so that "
+                       "tau_external = J^T w_ext (docs/fri.md, 'Torque sign')")
+    joint_limit_margin_deg: float = Field(
+        1.0, ge=0.0, le=10.0, description="commands stay this far inside the joint ranges [deg]")
+    joint_speed_fraction: float = Field(
+        1.0, gt=0.0, le=1.0, description="commands move at most this fraction of the joint "
+                                         "speed limits")
+    realtime_priority: int | None = Field(
+        None, ge=1, le=99, description="run the control thread SCHED_FIFO at this priority "
+                                       "while open (Linux; needs CAP_SYS_NICE or an rtprio "
+                                       "limit); None: normal scheduling")
+
+    @field_validator("controller_host", "client_host")
+    @classmethod
+    def _ipv4(cls, value: str) -> str:
+        try:
+            return str(ipaddress.IPv4Address(value))
+        except ValueError as err:
+            raise ValueError(f"{value!r} is not an IPv4 address (FRI uses IPv4 literals)") \
+                from err
