@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Set up the project and run its main job or its tests, with nothing but python3.
 
-    python3 dev.py demo   # virtualenv + install, then calibrate -> guide -> evaluate on the simulator
+    python3 dev.py demo   # virtualenv + install, then calibrate, guide, evaluate (simulator)
     python3 dev.py test   # virtualenv + install with test extras, then the whole test suite
 
 The virtualenv is ``.venv`` beside this file; it is created on first use and reused after.
@@ -26,7 +26,7 @@ def sh(*args: str | Path) -> None:
 
 
 def setup(extras: str = "") -> None:
-    if sys.version_info < (3, 11):
+    if sys.version_info < (3, 11):  # noqa: UP036 - dev.py runs under any python3
         sys.exit(f"hgcli needs Python 3.11 or newer, this is {sys.version.split()[0]}")
     if not (BIN / "python").exists():
         venv.EnvBuilder(with_pip=True).create(VENV)
@@ -39,14 +39,25 @@ def demo() -> None:
     setup()
     hg = BIN / "hg"
     run = ROOT / "runs" / "demo"
-    sim = ["--robot-config", ROOT / "configs/sim/demo-robot.toml",
-           "--wrench-config", ROOT / "configs/sim/demo-sensor.toml"]
+    sim = [
+        "--robot-config",
+        ROOT / "configs/sim/demo-robot.toml",
+        "--wrench-config",
+        ROOT / "configs/sim/demo-sensor.toml",
+    ]
     tool = run / "tool-calibrated.toml"
     sh(hg, "calibrate", "--tool", "default", "--output", tool, "--out", run / "calibrate", *sim)
     sh(hg, "guide", "--tool", tool, "--out", run / "guide", *sim)
     sh(hg, "guide", "--tool", tool, "--mode", "free", "--out", run / "guide-free", *sim)
-    sh(hg, "evaluate", "report", run / "guide" / "recording.csv",
-       run / "guide-free" / "recording.csv", "-o", run / "report")
+    sh(
+        hg,
+        "evaluate",
+        "report",
+        run / "guide" / "recording.csv",
+        run / "guide-free" / "recording.csv",
+        "-o",
+        run / "report",
+    )
     print(f"\nOpen the report: {run / 'report' / 'report.html'}")
 
 

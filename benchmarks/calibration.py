@@ -16,7 +16,6 @@ from pathlib import Path
 
 import numpy as np
 import tomli_w
-
 from common import ROOT
 
 from hgcli import session
@@ -36,21 +35,33 @@ def main(argv: list[str] | None = None) -> int:
     true = session.load_tool(str(DATA / "tool_medium.toml"))
     believed = true.model_copy(update={"mass": 1.0, "com": [0.0, 0.0, 0.05]})
     entries = poses.default_pose_file().pose
-    print("| force noise [N] (torque noise [N·m]) | poses | mass error [g] | CoM error [mm] | "
-          "force bias error [N] | condition number |")
+    print(
+        "| force noise [N] (torque noise [N·m]) | poses | mass error [g] | CoM error [mm] | "
+        "force bias error [N] | condition number |"
+    )
     print("|---|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as tmp:
         for k, sigma in enumerate(args.noise):
             for n in args.poses:
                 pose_file = Path(tmp) / f"poses-{n}.toml"
-                pose_file.write_text(tomli_w.dumps({"pose": [
-                    e.model_dump(exclude_none=True) for e in entries[:n]]}))
+                pose_file.write_text(
+                    tomli_w.dumps({"pose": [e.model_dump(exclude_none=True) for e in entries[:n]]})
+                )
                 req = calibration_run.CalibrateRequest(
-                    robot="sim", wrench="ft", tool=believed, out=Path(tmp) / f"run-{k}-{n}",
-                    pose_file=pose_file, seed=10 * k + n,
+                    robot="sim",
+                    wrench="ft",
+                    tool=believed,
+                    out=Path(tmp) / f"run-{k}-{n}",
+                    pose_file=pose_file,
+                    seed=10 * k + n,
                     robot_options={"tool": str(DATA / "tool_medium.toml")},
-                    wrench_options={"force_noise": sigma, "torque_noise": sigma / 25.0,
-                                    "force_bias": F0, "torque_bias": T0})
+                    wrench_options={
+                        "force_noise": sigma,
+                        "torque_noise": sigma / 25.0,
+                        "force_bias": F0,
+                        "torque_bias": T0,
+                    },
+                )
                 label = f"| {sigma:g} ({sigma / 25:.4f}) | {n} |"
                 try:
                     out = calibration_run.run_calibrate(req)

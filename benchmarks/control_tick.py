@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from hgcli import session
-from hgcli.core import admittance, compensation, controller, groups, ik
+from hgcli.core import admittance, compensation, controller, ik
 from hgcli.core.spatial import Wrench, log_so3
 from hgcli.robot_model import read_limits
 
@@ -34,8 +34,10 @@ def timed(fn: Callable[[], object], n: int) -> np.ndarray:
 
 
 def row(name: str, us: np.ndarray) -> str:
-    return (f"| {name} | {np.median(us):.1f} | {np.percentile(us, 99):.1f} | "
-            f"{np.percentile(us, 99.9):.1f} | {us.max():.1f} |")
+    return (
+        f"| {name} | {np.median(us):.1f} | {np.percentile(us, 99):.1f} | "
+        f"{np.percentile(us, 99.9):.1f} | {us.max():.1f} |"
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -59,21 +61,28 @@ def main(argv: list[str] | None = None) -> int:
     stages = {
         "kinematics (FK + Jacobian, Pinocchio)": lambda: kinematics.compute(q),
         "gravity compensation, eq. (1)-(6)": lambda: compensation.hand_wrench_in_sensor(
-            raw, kin.R_base_sensor, params.tool),
+            raw, kin.R_base_sensor, params.tool
+        ),
         "motion groups, eq. (4), (7)-(11)": lambda: controller.select_motion(
-            f_base, hand.torque, kin.R_base_sensor, params, state),
+            f_base, hand.torque, kin.R_base_sensor, params, state
+        ),
         "admittance, eq. (18)-(19)": lambda: admittance.deadband_velocity(
-            f_base, params.translation.threshold, params.translation.damping),
+            f_base, params.translation.threshold, params.translation.damping
+        ),
         "pose hold error (log SO(3))": lambda: log_so3(state.R_ref @ kin.R_base_tcp.T),
         "Jacobian mapping, eq. (21) (SVD, damped)": lambda: ik.damped_pseudo_inverse(
-            kin.J_base_tcp, twist),
+            kin.J_base_tcp, twist
+        ),
         "limits (speed, joint range, singularity)": lambda: (
             ik.speed_scale(twist[:7] if len(twist) >= 7 else np.ones(7), params.qdot_max),
-            ik.limit_margin_scale(q, np.ones(7), params.q_min, params.q_max, 0.17, 0.03)),
+            ik.limit_margin_scale(q, np.ones(7), params.q_min, params.q_max, 0.17, 0.03),
+        ),
         "deflection feed-forward": lambda: controller.deflection(
-            kin, raw.as_array(), params.joint_stiffness),
+            kin, raw.as_array(), params.joint_stiffness
+        ),
         "control step (all of the above but kinematics)": lambda: controller.step(
-            state, raw, kin, params, None, kin),
+            state, raw, kin, params, None, kin
+        ),
     }
     for fn in stages.values():  # warm up
         for _ in range(200):

@@ -14,7 +14,6 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-
 from common import guide
 
 
@@ -33,25 +32,30 @@ def main(argv: list[str] | None = None) -> int:
             for wrench in ("ft", "joint-torque"):
                 for mode in ("precision", "free"):
                     out = Path(tmp) / f"{wrench}-{mode}-{seed}"
-                    _, rec = guide(out, wrench=wrench, seed=seed,
-                                   guide_overrides={"mode": mode})
+                    _, rec = guide(out, wrench=wrench, seed=seed, guide_overrides={"mode": mode})
                     mx, rms = cross_axis(rec)
                     along = float((rec.tcp_position[-1, 1] - rec.tcp_position[0, 1]) * 1e3)
                     results.setdefault((wrench, mode), []).append((mx, rms, along))
-    print("| wrench | mode | moved along y [mm] | max cross-axis [mm] (median, worst) | "
-          "RMS cross-axis [mm] (median) |")
+    print(
+        "| wrench | mode | moved along y [mm] | max cross-axis [mm] (median, worst) | "
+        "RMS cross-axis [mm] (median) |"
+    )
     print("|---|---|---|---|---|")
     for (wrench, mode), rows in results.items():
         a = np.array(rows)
-        print(f"| {wrench} | {mode} | {np.median(a[:, 2]):.1f} | {np.median(a[:, 0]):.4f}, "
-              f"{a[:, 0].max():.4f} | {np.median(a[:, 1]):.4f} |")
+        print(
+            f"| {wrench} | {mode} | {np.median(a[:, 2]):.1f} | {np.median(a[:, 0]):.4f}, "
+            f"{a[:, 0].max():.4f} | {np.median(a[:, 1]):.4f} |"
+        )
     print()
     for wrench in ("ft", "joint-torque"):
         p = np.array(results[(wrench, "precision")])
         f = np.array(results[(wrench, "free")])
-        print(f"- {wrench}: free / precision, max cross-axis deviation: "
-              f"{np.median(f[:, 0] / p[:, 0]):.0f}x (median over {args.seeds} seeds); "
-              f"RMS: {np.median(f[:, 1] / p[:, 1]):.0f}x")
+        print(
+            f"- {wrench}: free / precision, max cross-axis deviation: "
+            f"{np.median(f[:, 0] / p[:, 0]):.0f}x (median over {args.seeds} seeds); "
+            f"RMS: {np.median(f[:, 1] / p[:, 1]):.0f}x"
+        )
     return 0
 
 

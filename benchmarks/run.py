@@ -57,18 +57,27 @@ def machine() -> str:
         load = f", load average at start {os.getloadavg()[0]:.2f}"
     except OSError:
         pass
-    versions = ", ".join(f"{p} {metadata.version(p)}" for p in
-                         ("numpy", "mujoco", "pin", "rerun-sdk", "typer", "pydantic"))
-    return (f"{cpu}, {os.cpu_count()} cores{mem}{load}; {platform.system()} "
-            f"{platform.release()}; Python {platform.python_version()}; {versions}")
+    versions = ", ".join(
+        f"{p} {metadata.version(p)}"
+        for p in ("numpy", "mujoco", "pin", "rerun-sdk", "typer", "pydantic")
+    )
+    return (
+        f"{cpu}, {os.cpu_count()} cores{mem}{load}; {platform.system()} "
+        f"{platform.release()}; Python {platform.python_version()}; {versions}"
+    )
 
 
 def run(name: str, args: list[str], timeout: float) -> str:
     print(f"== {name}: {' '.join(args)}", flush=True)
     t0 = time.perf_counter()
     try:
-        proc = subprocess.run([sys.executable, str(HERE / args[0]), *args[1:]], cwd=HERE,
-                              capture_output=True, text=True, timeout=timeout)
+        proc = subprocess.run(
+            [sys.executable, str(HERE / args[0]), *args[1:]],
+            cwd=HERE,
+            capture_output=True,
+            text=True,
+            timeout=timeout,
+        )
         out = proc.stdout.strip()
         if proc.returncode != 0:
             tail = "\n".join(proc.stderr.strip().splitlines()[-5:])
@@ -89,17 +98,34 @@ def main(argv: list[str] | None = None) -> int:
     benches = [
         ("Control tick", ["control_tick.py", "--ticks", "5000" if q else "20000"], 300),
         ("Start-up", ["startup.py"], 120),
-        ("Simulation speed, memory, locked-axis drift",
-         ["sim_speed.py", "--minutes", "1" if q else "10"], 900),
+        (
+            "Simulation speed, memory, locked-axis drift",
+            ["sim_speed.py", "--minutes", "1" if q else "10"],
+            900,
+        ),
         ("Precision", ["precision.py", "--seeds", "2" if q else "5"], 900),
-        ("Calibration accuracy", ["calibration.py"] + (["--noise", "0.05", "--poses", "12"]
-                                                         if q else []), 900),
+        (
+            "Calibration accuracy",
+            ["calibration.py"] + (["--noise", "0.05", "--poses", "12"] if q else []),
+            900,
+        ),
         ("Net F/T latency", ["netft_latency.py", "--seconds", "2" if q else "5"], 300),
-        ("FRI answer latency", ["fri_latency.py", "--send-period", "1", "--duration",
-                                "20" if q else "600", "--rerun", "save"], 1200),
+        (
+            "FRI answer latency",
+            [
+                "fri_latency.py",
+                "--send-period",
+                "1",
+                "--duration",
+                "20" if q else "600",
+                "--rerun",
+                "save",
+            ],
+            1200,
+        ),
         ("Rerun logging", ["rerun_overhead.py", "--repeats", "1" if q else "3"], 900),
     ]
-    started = _dt.datetime.now(_dt.timezone.utc)
+    started = _dt.datetime.now(_dt.UTC)
     sections = [run(name, cmd, timeout) for name, cmd, timeout in benches]
     lines = [
         "# Performance",
@@ -118,6 +144,9 @@ def main(argv: list[str] | None = None) -> int:
     ]
     for (name, _, _), body in zip(benches, sections, strict=True):
         lines += [f"## {name}", "", body]
+    notes = HERE / "performance-notes.md"
+    if notes.exists():
+        lines += ["# Notes", "", notes.read_text(encoding="utf-8")]
     args.output.write_text("\n".join(lines), encoding="utf-8")
     print(f"wrote {args.output}")
     return 0

@@ -16,7 +16,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-
 from common import ROOT, rss_mb
 
 from hgcli import session
@@ -38,8 +37,13 @@ class MemorySink:
         pass
 
 
-def run(out: Path, scenario: str, duration: float | None = None, rerun: bool = False,
-        sinks: list | None = None) -> tuple[float, float]:  # type: ignore[type-arg]
+def run(
+    out: Path,
+    scenario: str,
+    duration: float | None = None,
+    rerun: bool = False,
+    sinks: list | None = None,
+) -> tuple[float, float]:  # type: ignore[type-arg]
     extra = list(sinks or [])
     if rerun:
         from hgcli.viz.options import RerunOptions
@@ -49,10 +53,16 @@ def run(out: Path, scenario: str, duration: float | None = None, rerun: bool = F
         sink = open_sink(options, out, session.load_tool("default"), "benchmark")
         if sink is not None:
             extra.append(sink)
-    req = GuideRequest(robot="sim", wrench="ft", tool=session.load_tool("default"),
-                       guide=session.load_guide_config(default_guide_config("ft")),
-                       scenario=default_scenario("sim", scenario), out=out, duration=duration,
-                       extra_sinks=extra)
+    req = GuideRequest(
+        robot="sim",
+        wrench="ft",
+        tool=session.load_tool("default"),
+        guide=session.load_guide_config(default_guide_config("ft")),
+        scenario=default_scenario("sim", scenario),
+        out=out,
+        duration=duration,
+        extra_sinks=extra,
+    )
     t0 = time.perf_counter()
     summary = run_guide(req)
     return summary["duration_s"], time.perf_counter() - t0
@@ -64,17 +74,22 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         sim, wall = run(Path(tmp) / "a", "paper")
-        print(f"- paper scenario, rerun off: {sim:.2f} s simulated in {wall:.2f} s wall: "
-              f"real-time factor **{sim / wall:.1f}**")
+        print(
+            f"- paper scenario, rerun off: {sim:.2f} s simulated in {wall:.2f} s wall: "
+            f"real-time factor **{sim / wall:.1f}**"
+        )
         try:
             sim, wall = run(Path(tmp) / "b", "paper", rerun=True)
-            print(f"- paper scenario, rerun saving to a file: {sim:.2f} s in {wall:.2f} s: "
-                  f"real-time factor **{sim / wall:.1f}**")
+            print(
+                f"- paper scenario, rerun saving to a file: {sim:.2f} s in {wall:.2f} s: "
+                f"real-time factor **{sim / wall:.1f}**"
+            )
         except (ImportError, AttributeError, TypeError) as err:
             print(f"- paper scenario with rerun: not measured ({err})")
         mem = MemorySink()
-        sim, wall = run(Path(tmp) / "c", "back-and-forth", duration=60.0 * args.minutes,
-                        sinks=[mem])
+        sim, wall = run(
+            Path(tmp) / "c", "back-and-forth", duration=60.0 * args.minutes, sinks=[mem]
+        )
         from hgcli.recording import read_recording
 
         rec = read_recording(Path(tmp) / "c" / "recording.csv")
@@ -82,16 +97,20 @@ def main(argv: list[str] | None = None) -> int:
         # Locked coordinates (x, z) at the end of the run, at rest, against the start.
         drift = np.abs(p[-1] - p[0]) * 1e3
         dev = np.abs(p - p[0]).max(axis=0) * 1e3
-        print(f"- locked axes after {sim / 60:.1f} min of guiding back and forth along y "
-              f"({int(np.ptp(p[:, 1]) * 1e3)} mm strokes): x and z at rest "
-              f"{drift[0]:.4f} mm and {drift[2]:.4f} mm from the start; max cross-axis deviation "
-              f"during the run x {dev[0]:.4f} mm, z {dev[2]:.4f} mm")
+        print(
+            f"- locked axes after {sim / 60:.1f} min of guiding back and forth along y "
+            f"({int(np.ptp(p[:, 1]) * 1e3)} mm strokes): x and z at rest "
+            f"{drift[0]:.4f} mm and {drift[2]:.4f} mm from the start; max cross-axis deviation "
+            f"during the run x {dev[0]:.4f} mm, z {dev[2]:.4f} mm"
+        )
         first = [m for t, m in mem.samples if t >= 60.0][:1] or [mem.samples[0][1]]
         growth = mem.samples[-1][1] - first[0]
-        print(f"- {sim / 60:.1f} min of guiding back and forth at 1 kHz ({wall:.0f} s wall, "
-              f"real-time factor {sim / wall:.1f}): resident memory {first[0]:.0f} MB after the "
-              f"first minute, {mem.samples[-1][1]:.0f} MB at the end: growth **{growth:+.1f} MB** "
-              f"(recording included)")
+        print(
+            f"- {sim / 60:.1f} min of guiding back and forth at 1 kHz ({wall:.0f} s wall, "
+            f"real-time factor {sim / wall:.1f}): resident memory {first[0]:.0f} MB after the "
+            f"first minute, {mem.samples[-1][1]:.0f} MB at the end: growth **{growth:+.1f} MB** "
+            f"(recording included)"
+        )
     _ = ROOT
     return 0
 

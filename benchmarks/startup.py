@@ -14,11 +14,17 @@ def main() -> int:
     times = []
     for _ in range(7):
         t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "hgcli.cli.main", "--help"], cwd=ROOT, check=True,
-                       capture_output=True)
+        subprocess.run(
+            [sys.executable, "-m", "hgcli.cli.main", "--help"],
+            cwd=ROOT,
+            check=True,
+            capture_output=True,
+        )
         times.append(time.perf_counter() - t0)
-    print(f"- `hg --help`: median **{statistics.median(times):.3f} s**, "
-          f"min {min(times):.3f} s, max {max(times):.3f} s (7 runs)")
+    print(
+        f"- `hg --help`: median **{statistics.median(times):.3f} s**, "
+        f"min {min(times):.3f} s, max {max(times):.3f} s (7 runs)"
+    )
     return 0
 
 

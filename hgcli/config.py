@@ -62,8 +62,10 @@ class ToolConfig(Strict):
     com: Vec3 = Field(description="centre of mass in the sensor frame [m]")
     force_bias: Vec3 = [0.0, 0.0, 0.0]
     torque_bias: Vec3 = [0.0, 0.0, 0.0]
-    inertia: Vec3 = Field(default=[1e-3, 1e-3, 1e-3],
-                          description="principal inertia about the CoM [kg m^2], simulation only")
+    inertia: Vec3 = Field(
+        default=[1e-3, 1e-3, 1e-3],
+        description="principal inertia about the CoM [kg m^2], simulation only",
+    )
     sensor: Pose = Pose()
     tcp: Pose = Pose(position=[0.0, 0.0, 0.1])
     grip: Vec3 = Field(default=[0.0, 0.0, 0.05], description="grip point in the flange frame [m]")
@@ -107,9 +109,12 @@ class HoldConfig(Strict):
     feedback: Literal["measured", "commanded"] = "measured"
     deflection_feedforward: bool = True
     joint_stiffness: float = Field(1.0e4, gt=0.0, description="[N m/rad], for the feed-forward")
-    feedforward_cutoff_hz: float = Field(2.0, gt=0.0, le=50.0, description="low-pass while guided [Hz]")
-    feedforward_rest_cutoff_hz: float = Field(0.2, gt=0.0, le=50.0,
-                                              description="low-pass while nothing moves [Hz]")
+    feedforward_cutoff_hz: float = Field(
+        2.0, gt=0.0, le=50.0, description="low-pass while guided [Hz]"
+    )
+    feedforward_rest_cutoff_hz: float = Field(
+        0.2, gt=0.0, le=50.0, description="low-pass while nothing moves [Hz]"
+    )
 
 
 class AxisLockConfig(Strict):
@@ -117,8 +122,9 @@ class AxisLockConfig(Strict):
 
     frame: Literal["base", "tool", "user"] = "base"
     free: list[Literal["x", "y", "z", "rx", "ry", "rz"]] = ["x", "y", "z", "rx", "ry", "rz"]
-    user_rpy_deg: Vec3 = Field(default=[0.0, 0.0, 0.0],
-                               description="orientation of the user frame in the base frame")
+    user_rpy_deg: Vec3 = Field(
+        default=[0.0, 0.0, 0.0], description="orientation of the user frame in the base frame"
+    )
 
     def mask(self) -> np.ndarray:
         return np.array([1.0 if a in self.free else 0.0 for a in ("x", "y", "z", "rx", "ry", "rz")])
@@ -145,8 +151,9 @@ class GuideConfig(Strict):
     rate_hz: float = Field(1000.0, gt=10.0, le=5000.0)
     mode: Literal["precision", "exclusive", "free"] = "precision"
     hysteresis: float = Field(0.15, ge=0.0, le=2.0)
-    switch_dwell_s: float = Field(0.05, ge=0.0, le=1.0,
-                                  description="a rival axis or group must win this long [s]")
+    switch_dwell_s: float = Field(
+        0.05, ge=0.0, le=1.0, description="a rival axis or group must win this long [s]"
+    )
     translation: DeadbandConfig = DeadbandConfig(threshold=3.0, damping=200.0)
     rotation: DeadbandConfig = DeadbandConfig(threshold=0.4, damping=2.0)
     limits: LimitsConfig = LimitsConfig()
@@ -206,5 +213,7 @@ def resolve(kind: str, name_or_path: str) -> Path:
     if candidate.exists():
         return candidate
     available = sorted(f.stem for f in (configs_dir() / kind).glob("*.toml"))
-    raise ConfigError(name_or_path, [f"no such {kind[:-1]} file or name; available: "
-                                     f"{', '.join(available) or 'none'}"])
+    raise ConfigError(
+        name_or_path,
+        [f"no such {kind[:-1]} file or name; available: {', '.join(available) or 'none'}"],
+    )

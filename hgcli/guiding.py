@@ -5,10 +5,10 @@ from __future__ import annotations
 import contextlib
 import datetime as _dt
 import json
+import logging
 import signal
 import threading
 from collections.abc import Iterator
-import logging
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -45,20 +45,31 @@ class GuideRequest:
 
 def run_guide(req: GuideRequest) -> dict[str, Any]:
     """Run hand-guiding; returns the summary (also written to ``summary.json``)."""
-    context = PluginContext(tool=req.tool, period=1.0 / req.guide.rate_hz, seed=req.seed,
-                            scenario=req.scenario, output_dir=req.out)
-    plugins = session.make_plugins(req.robot, req.wrench, context, req.robot_options,
-                                   req.wrench_options)
+    context = PluginContext(
+        tool=req.tool,
+        period=1.0 / req.guide.rate_hz,
+        seed=req.seed,
+        scenario=req.scenario,
+        output_dir=req.out,
+    )
+    plugins = session.make_plugins(
+        req.robot, req.wrench, context, req.robot_options, req.wrench_options
+    )
     robot, source = plugins.robot, plugins.source
     kinematics = session.make_kinematics(req.tool, robot.model_path)
     params = session.control_params(req.guide, req.tool, session.joint_limits(robot))
     meta = {
         "command": "guide",
-        "created": _dt.datetime.now(_dt.timezone.utc).isoformat(),
-        "robot": req.robot, "wrench": req.wrench, "scenario": req.scenario,
-        "seed": req.seed, "rate_hz": req.guide.rate_hz,
-        "tool": req.tool.model_dump(), "guide": req.guide.model_dump(),
-        "robot_options": req.robot_options, "wrench_options": req.wrench_options,
+        "created": _dt.datetime.now(_dt.UTC).isoformat(),
+        "robot": req.robot,
+        "wrench": req.wrench,
+        "scenario": req.scenario,
+        "seed": req.seed,
+        "rate_hz": req.guide.rate_hz,
+        "tool": req.tool.model_dump(),
+        "guide": req.guide.model_dump(),
+        "robot_options": req.robot_options,
+        "wrench_options": req.wrench_options,
     }
     recording_path = req.out / "recording.csv"
     sink = RecordingSink(recording_path, meta)
@@ -67,9 +78,14 @@ def run_guide(req: GuideRequest) -> dict[str, Any]:
     if req.waypoints is not None:
         from hgcli.teach import KeyTrigger, TeachSink
 
-        teach = TeachSink(req.waypoints, name=f"taught in {req.out}", recording=recording_path,
-                          dwell=req.dwell, keys=KeyTrigger().start() if req.keys else None,
-                          mode=req.guide.mode)
+        teach = TeachSink(
+            req.waypoints,
+            name=f"taught in {req.out}",
+            recording=recording_path,
+            dwell=req.dwell,
+            keys=KeyTrigger().start() if req.keys else None,
+            mode=req.guide.mode,
+        )
         sinks.append(teach)
 
     def should_stop(state: RobotState) -> str | None:
@@ -78,12 +94,21 @@ def run_guide(req: GuideRequest) -> dict[str, Any]:
         return robot.finished
 
     wd = req.guide.watchdog
-    watchdog = loop.Watchdog(wd.stale_wrench_s, wd.stale_state_ticks, wd.max_hand_force,
-                             wd.max_hand_torque)
+    watchdog = loop.Watchdog(
+        wd.stale_wrench_s, wd.stale_state_ticks, wd.max_hand_force, wd.max_hand_torque
+    )
     try:
         with robot, source, _sigterm_stops():
-            outcome = loop.run(robot, source, kinematics, params, sinks, should_stop,
-                               feedback=req.guide.hold.feedback, watchdog=watchdog)
+            outcome = loop.run(
+                robot,
+                source,
+                kinematics,
+                params,
+                sinks,
+                should_stop,
+                feedback=req.guide.hold.feedback,
+                watchdog=watchdog,
+            )
             status = {"robot": robot.status(), "wrench": source.status()}
     finally:
         for s in sinks:
@@ -93,8 +118,9 @@ def run_guide(req: GuideRequest) -> dict[str, Any]:
     if teach is not None:
         summary["waypoints_file"] = str(req.waypoints)
         summary["waypoints"] = teach.names
-    (req.out / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n",
-                                          encoding="utf-8")
+    (req.out / "summary.json").write_text(
+        json.dumps(summary, indent=2, default=str) + "\n", encoding="utf-8"
+    )
     return summary
 
 
@@ -115,14 +141,22 @@ def _sigterm_stops() -> Iterator[None]:
         signal.signal(signal.SIGTERM, previous)
 
 
-def summarize_run(recording_path: Path, outcome: loop.RunOutcome, rate_hz: float,
-                  params: controller.ControlParams) -> dict[str, Any]:
+def summarize_run(
+    recording_path: Path, outcome: loop.RunOutcome, rate_hz: float, params: controller.ControlParams
+) -> dict[str, Any]:
     rec = read_recording(recording_path)
     ps = pathstats.summarize(rec.time, rec.tcp_position, rec.tcp_quaternion)
     ms = pathstats.motion_stats(
-        rec.time, rec.block("q_cmd_", [str(i) for i in range(1, 8)]),
-        rec.block("", ["vx", "vy", "vz", "wx", "wy", "wz"]), rec["axis"], rec["rotation"],
-        rec["sigma_min"], params.q_min, params.q_max, params.qdot_max)
+        rec.time,
+        rec.block("q_cmd_", [str(i) for i in range(1, 8)]),
+        rec.block("", ["vx", "vy", "vz", "wx", "wy", "wz"]),
+        rec["axis"],
+        rec["rotation"],
+        rec["sigma_min"],
+        params.q_min,
+        params.q_max,
+        params.qdot_max,
+    )
     near = ms.min_sigma < params.sigma_threshold
     compute = rec["tick_compute"] if len(rec) else np.zeros(1)
     axes = "xyz"
@@ -137,8 +171,9 @@ def summarize_run(recording_path: Path, outcome: loop.RunOutcome, rate_hz: float
         "path_length_mm": ps.path_length * 1e3,
         "displacement_mm": (ps.displacement * 1e3).tolist(),
         "main_axis": axes[ps.main_axis],
-        "max_cross_deviation_mm": {axes[i]: float(ps.max_cross_deviation[i] * 1e3)
-                                   for i in range(3) if i != ps.main_axis},
+        "max_cross_deviation_mm": {
+            axes[i]: float(ps.max_cross_deviation[i] * 1e3) for i in range(3) if i != ps.main_axis
+        },
         "max_rotation_deg": float(np.degrees(ps.max_rotation)),
         "tick_compute_median_us": float(np.median(compute) * 1e6),
         "tick_compute_p99_us": float(np.percentile(compute, 99) * 1e6),

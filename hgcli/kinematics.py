@@ -51,8 +51,9 @@ class Kinematics:
         """Flange pose (4x4) and its 6 x n Jacobian (base frame, at the flange origin)."""
         pin.computeJointJacobians(self.model, self.data, q)
         pin.updateFramePlacement(self.model, self.data, self._flange)
-        J = pin.getFrameJacobian(self.model, self.data, self._flange,
-                                 pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        J = pin.getFrameJacobian(
+            self.model, self.data, self._flange, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        )
         return self.data.oMf[self._flange].homogeneous, J
 
     def compute(self, q: Array) -> KinematicsSnapshot:

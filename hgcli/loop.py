@@ -41,11 +41,18 @@ class Watchdog:
     max_hand_force: float = 150.0
     max_hand_torque: float = 20.0
 
-    def check(self, state: RobotState, sample: WrenchSample, result: controller.StepResult,
-              frozen_ticks: int) -> str | None:
+    def check(
+        self,
+        state: RobotState,
+        sample: WrenchSample,
+        result: controller.StepResult,
+        frozen_ticks: int,
+    ) -> str | None:
         if state.time - sample.time > self.stale_wrench_s:
-            return (f"wrench source: newest sample is {1e3 * (state.time - sample.time):.1f} ms "
-                    f"old (limit {1e3 * self.stale_wrench_s:.1f} ms)")
+            return (
+                f"wrench source: newest sample is {1e3 * (state.time - sample.time):.1f} ms "
+                f"old (limit {1e3 * self.stale_wrench_s:.1f} ms)"
+            )
         if frozen_ticks >= self.stale_state_ticks:
             return f"robot: state time has not advanced for {frozen_ticks} ticks"
         f = float(np.linalg.norm(result.hand_in_sensor.force))

@@ -86,7 +86,7 @@ class WrenchSample(NamedTuple):
     fresh: bool = True  # False when the source repeated its last sample
 
 
-class _Lifecycle(ABC):
+class _Lifecycle(ABC):  # noqa: B024 - the abstract methods are in the two subclasses
     """Opened/closed state shared by both plugin kinds."""
 
     name: ClassVar[str] = "?"
@@ -167,8 +167,10 @@ class RobotDriver(_Lifecycle):
 
     def flange_wrench(self) -> WrenchSample:
         """The robot's own flange F/T sensor, if it has one."""
-        raise HgError(f"robot {self.name!r} has no flange force/torque sensor; "
-                      "choose another wrench source (hg plugins)")
+        raise HgError(
+            f"robot {self.name!r} has no flange force/torque sensor; "
+            "choose another wrench source (hg plugins)"
+        )
 
     def status(self) -> dict[str, Any]:
         """Counters and facts for the run summary."""

@@ -40,8 +40,14 @@ COLUMNS: tuple[str, ...] = tuple(
     + ["tcp_x", "tcp_y", "tcp_z", "tcp_qw", "tcp_qx", "tcp_qy", "tcp_qz"]
     + [f"raw_{c}" for c in _W]
     + [f"hand_{c}" for c in _W]
-    + ["hand_base_fx", "hand_base_fy", "hand_base_fz", "hand_base_tx", "hand_base_ty",
-       "hand_base_tz"]
+    + [
+        "hand_base_fx",
+        "hand_base_fy",
+        "hand_base_fz",
+        "hand_base_tx",
+        "hand_base_ty",
+        "hand_base_tz",
+    ]
     + ["axis", "rotation", "vx", "vy", "vz", "wx", "wy", "wz"]
     + ["sigma_min", "speed_scale", "wrench_fresh", "event_record"]
 )
@@ -147,7 +153,7 @@ def read_recording(path: Path) -> Recording:
     lines = text.split("\n")
     if not lines[0].startswith(MAGIC):
         raise RecordingError(f"{path}: not an hgcli recording (first line {lines[0][:40]!r})")
-    head = lines[0][len(MAGIC):].strip()
+    head = lines[0][len(MAGIC) :].strip()
     version_text, _, meta_text = head.partition(" ")
     if version_text != f"v{VERSION}":
         raise RecordingError(f"{path}: recording format {version_text!r}; this hg reads v{VERSION}")

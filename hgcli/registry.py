@@ -42,7 +42,9 @@ def load(kind: str, name: str) -> type:
     try:
         cls = ep.load()
     except Exception as err:
-        raise PluginLoadError(f"{kind} plugin {name!r} ({ep.value}) failed to import: {err}") from err
+        raise PluginLoadError(
+            f"{kind} plugin {name!r} ({ep.value}) failed to import: {err}"
+        ) from err
     base = RobotDriver if kind == "robot" else WrenchSource
     if not (isinstance(cls, type) and issubclass(cls, base)):
         raise PluginLoadError(f"{kind} plugin {name!r} ({ep.value}) is not a {base.__name__}")

@@ -45,8 +45,9 @@ def read_limits(model_path: Path | None = None) -> JointLimits:
     actuators = {a.get("joint"): a for a in root.iter("position")}
     numeric = {n.get("name"): n for n in root.iter("numeric")}
     try:
-        ranges = np.array([[float(v) for v in joints[n].get("range", "").split()]
-                           for n in JOINT_NAMES])
+        ranges = np.array(
+            [[float(v) for v in joints[n].get("range", "").split()] for n in JOINT_NAMES]
+        )
         tau = np.array([float(actuators[n].get("forcerange", "").split()[1]) for n in JOINT_NAMES])
         speed = np.array([float(v) for v in numeric["max_joint_speed"].get("data", "").split()])
     except (KeyError, IndexError, ValueError) as err:

@@ -34,13 +34,16 @@ def load_guide_config(path: Path | None, overrides: dict[str, Any] | None = None
 
 def tool_parameters(tool: ToolConfig) -> compensation.ToolParameters:
     return compensation.ToolParameters(
-        mass=tool.mass, com_in_sensor=np.asarray(tool.com, dtype=float),
+        mass=tool.mass,
+        com_in_sensor=np.asarray(tool.com, dtype=float),
         force_bias=np.asarray(tool.force_bias, dtype=float),
         torque_bias=np.asarray(tool.torque_bias, dtype=float),
     )
 
 
-def control_params(cfg: GuideConfig, tool: ToolConfig, limits: JointLimits) -> controller.ControlParams:
+def control_params(
+    cfg: GuideConfig, tool: ToolConfig, limits: JointLimits
+) -> controller.ControlParams:
     """The pure control law's parameters from the validated configs."""
     lim = cfg.limits
     return controller.ControlParams(
@@ -48,7 +51,9 @@ def control_params(cfg: GuideConfig, tool: ToolConfig, limits: JointLimits) -> c
         tool=tool_parameters(tool),
         translation=controller.Deadband(cfg.translation.threshold, cfg.translation.damping),
         rotation=controller.Deadband(cfg.rotation.threshold, cfg.rotation.damping),
-        q_min=limits.q_min, q_max=limits.q_max, qdot_max=limits.qdot_max,
+        q_min=limits.q_min,
+        q_max=limits.q_max,
+        qdot_max=limits.qdot_max,
         grip_in_sensor=tool.grip_in_sensor(),
         mode=controller.Mode(cfg.mode),
         hysteresis=cfg.hysteresis,
@@ -64,22 +69,25 @@ def control_params(cfg: GuideConfig, tool: ToolConfig, limits: JointLimits) -> c
         max_damping=lim.max_damping,
         sigma_slow=lim.sigma_slow,
         sigma_stop=lim.sigma_stop,
-        joint_stiffness=(np.full(7, cfg.hold.joint_stiffness) if cfg.hold.deflection_feedforward
-                         else None),
+        joint_stiffness=(
+            np.full(7, cfg.hold.joint_stiffness) if cfg.hold.deflection_feedforward else None
+        ),
         feedforward_cutoff_hz=cfg.hold.feedforward_cutoff_hz,
         feedforward_rest_cutoff_hz=cfg.hold.feedforward_rest_cutoff_hz,
         axis_mask=cfg.axes.mask(),
         axis_mask_in_tool=cfg.axes.frame == "tool",
-        R_base_user=(rpy_to_matrix(np.deg2rad(cfg.axes.user_rpy_deg)) if cfg.axes.frame == "user"
-                     else None),
+        R_base_user=(
+            rpy_to_matrix(np.deg2rad(cfg.axes.user_rpy_deg)) if cfg.axes.frame == "user" else None
+        ),
         nullspace_gain=cfg.redundancy.gain,
         switch_dwell=cfg.switch_dwell_s,
     )
 
 
 def make_kinematics(tool: ToolConfig, model_path: Path | None = None) -> Kinematics:
-    return Kinematics(T_flange_tcp=tool.tcp.matrix(), T_flange_sensor=tool.sensor.matrix(),
-                      model_path=model_path)
+    return Kinematics(
+        T_flange_tcp=tool.tcp.matrix(), T_flange_sensor=tool.sensor.matrix(), model_path=model_path
+    )
 
 
 def options_from(path: Path | None) -> dict[str, Any]:
@@ -92,8 +100,13 @@ class Plugins:
     source: WrenchSource
 
 
-def make_plugins(robot_name: str, wrench_name: str, context: PluginContext,
-                 robot_options: dict[str, Any], wrench_options: dict[str, Any]) -> Plugins:
+def make_plugins(
+    robot_name: str,
+    wrench_name: str,
+    context: PluginContext,
+    robot_options: dict[str, Any],
+    wrench_options: dict[str, Any],
+) -> Plugins:
     """Look up, validate and construct both plugins (nothing is opened yet)."""
     robot_cls = registry.load("robot", robot_name)
     source_cls = registry.load("wrench", wrench_name)

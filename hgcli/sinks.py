@@ -18,17 +18,29 @@ def tick_row(tick: Tick) -> np.ndarray:
     kin = tick.kin
     R = kin.R_base_sensor
     hand_base = np.concatenate([R @ r.hand_in_sensor.force, R @ r.hand_in_sensor.torque])
-    row = np.concatenate([
-        [tick.state.time, tick.compute_s, tick.period_s],
-        tick.state.q, r.q_command,
-        kin.p_base_tcp, matrix_to_quat_wxyz(kin.R_base_tcp),
-        tick.sample.wrench.force, tick.sample.wrench.torque,
-        r.hand_in_sensor.force, r.hand_in_sensor.torque,
-        hand_base,
-        [float(r.axis), float(int(r.rotation))], r.twist.linear, r.twist.angular,
-        [r.sigma_min, r.speed_scale, 1.0 if tick.sample.fresh else 0.0,
-         1.0 if "record" in tick.state.events else 0.0],
-    ])
+    row = np.concatenate(
+        [
+            [tick.state.time, tick.compute_s, tick.period_s],
+            tick.state.q,
+            r.q_command,
+            kin.p_base_tcp,
+            matrix_to_quat_wxyz(kin.R_base_tcp),
+            tick.sample.wrench.force,
+            tick.sample.wrench.torque,
+            r.hand_in_sensor.force,
+            r.hand_in_sensor.torque,
+            hand_base,
+            [float(r.axis), float(int(r.rotation))],
+            r.twist.linear,
+            r.twist.angular,
+            [
+                r.sigma_min,
+                r.speed_scale,
+                1.0 if tick.sample.fresh else 0.0,
+                1.0 if "record" in tick.state.events else 0.0,
+            ],
+        ]
+    )
     assert row.shape == (len(COLUMNS),)
     return row
 

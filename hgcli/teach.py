@@ -127,9 +127,15 @@ class KeyTrigger:
 class TeachSink:
     """A loop sink that writes a waypoint on every trigger."""
 
-    def __init__(self, path: Path, name: str = "", recording: Path | None = None,
-                 dwell: float | None = None, keys: KeyTrigger | None = None,
-                 mode: str = "precision") -> None:
+    def __init__(
+        self,
+        path: Path,
+        name: str = "",
+        recording: Path | None = None,
+        dwell: float | None = None,
+        keys: KeyTrigger | None = None,
+        mode: str = "precision",
+    ) -> None:
         self.path = path
         self.dwell = DwellTrigger(dwell) if dwell else None
         self.keys = keys
@@ -146,7 +152,9 @@ class TeachSink:
     def write(self, tick: Tick) -> None:
         r = tick.result
         if r.axis >= 0 or int(r.rotation):
-            self._last_group = "free" if self.mode == "free" else group_label(r.axis, int(r.rotation))
+            self._last_group = (
+                "free" if self.mode == "free" else group_label(r.axis, int(r.rotation))
+            )
         reasons = ["event"] if "record" in tick.state.events else []
         if self.keys is not None and self.keys.pending():
             reasons.append("key")
@@ -167,7 +175,7 @@ class TeachSink:
             joints=[float(v) for v in tick.state.q],
             time=float(tick.state.time),
             group=self._last_group,
-            created=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="milliseconds"),
+            created=_dt.datetime.now(_dt.UTC).isoformat(timespec="milliseconds"),
         )
         with open(self.path, "a", encoding="utf-8") as fh:
             fh.write(waypoint_block(wp))

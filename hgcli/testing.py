@@ -23,8 +23,9 @@ HOME_DEG = [0.0, 30.0, 0.0, -90.0, 0.0, 60.0, 0.0]
 
 
 class MockRobotConfig(Strict):
-    start_q_deg: list[float] = Field(default_factory=lambda: list(HOME_DEG),
-                                     min_length=7, max_length=7)
+    start_q_deg: list[float] = Field(
+        default_factory=lambda: list(HOME_DEG), min_length=7, max_length=7
+    )
     fail_after: int | None = Field(None, description="raise DriverError after this many reads")
 
 
@@ -86,8 +87,12 @@ class ScriptedWrenchSource(WrenchSource):
     Config = ScriptedWrenchConfig
     name = "scripted"
 
-    def __init__(self, config: ScriptedWrenchConfig, context: PluginContext,  # type: ignore[override]
-                 script: Callable[[RobotState, KinematicsSnapshot], Any] | None = None) -> None:
+    def __init__(
+        self,
+        config: ScriptedWrenchConfig,
+        context: PluginContext,  # type: ignore[override]
+        script: Callable[[RobotState, KinematicsSnapshot], Any] | None = None,
+    ) -> None:
         super().__init__(config, context)
         self.script = script
 

@@ -14,15 +14,29 @@ from hgcli.guiding import GuideRequest, run_guide
 from hgcli.recording import Recording, read_recording
 
 
-def guide(out: Path, scenario: str | None = "paper", wrench: str = "ft", tool: str = "default",
-          duration: float | None = None, guide_overrides: dict[str, Any] | None = None,
-          robot_options: dict[str, Any] | None = None,
-          wrench_options: dict[str, Any] | None = None, seed: int = 0) -> tuple[dict, Recording]:
+def guide(
+    out: Path,
+    scenario: str | None = "paper",
+    wrench: str = "ft",
+    tool: str = "default",
+    duration: float | None = None,
+    guide_overrides: dict[str, Any] | None = None,
+    robot_options: dict[str, Any] | None = None,
+    wrench_options: dict[str, Any] | None = None,
+    seed: int = 0,
+) -> tuple[dict, Recording]:
     req = GuideRequest(
-        robot="sim", wrench=wrench, tool=session.load_tool(tool),
+        robot="sim",
+        wrench=wrench,
+        tool=session.load_tool(tool),
         guide=session.load_guide_config(default_guide_config(wrench), guide_overrides),
-        scenario=default_scenario("sim", scenario or "none"), duration=duration,
-        robot_options=robot_options or {}, wrench_options=wrench_options or {}, out=out, seed=seed)
+        scenario=default_scenario("sim", scenario or "none"),
+        duration=duration,
+        robot_options=robot_options or {},
+        wrench_options=wrench_options or {},
+        out=out,
+        seed=seed,
+    )
     summary = run_guide(req)
     return summary, read_recording(out / "recording.csv")
 

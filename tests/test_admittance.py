@@ -14,10 +14,13 @@ vec3 = st.tuples(comp, comp, comp).map(np.array)
 
 def test_eq18_by_hand() -> None:
     # f = (0, 13, 0) N, f_r = 3 N, b = 200 N s/m: v = (13 - 3) / 200 = 0.05 m/s along y.
-    np.testing.assert_allclose(deadband_velocity(np.array([0.0, 13.0, 0.0]), 3.0, 200.0),
-                               [0.0, 0.05, 0.0])
+    np.testing.assert_allclose(
+        deadband_velocity(np.array([0.0, 13.0, 0.0]), 3.0, 200.0), [0.0, 0.05, 0.0]
+    )
     # Oblique: |f| = 5 (3, 4, 0), f_r = 1, b = 2: v = f (5 - 1) / (2 * 5) = (1.2, 1.6, 0).
-    np.testing.assert_allclose(deadband_velocity(np.array([3.0, 4.0, 0.0]), 1.0, 2.0), [1.2, 1.6, 0])
+    np.testing.assert_allclose(
+        deadband_velocity(np.array([3.0, 4.0, 0.0]), 1.0, 2.0), [1.2, 1.6, 0]
+    )
 
 
 def test_eq19_below_threshold_no_motion() -> None:

@@ -11,20 +11,28 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from sim_runs import guide, max_abs_deviation_mm, max_rotation_deg
 
 from hgcli.recording import read_recording
 from hgcli.robot_model import read_limits
-from sim_runs import guide, max_abs_deviation_mm, max_rotation_deg
 
 ROOT = Path(__file__).resolve().parent.parent
 
 
 def test_paper_mode_obeys_the_equations(tmp_path: Path) -> None:
     """With every extension off, the commanded twist is eq. (18) of the hand force, eq. (4)."""
-    paper = {"hold": {"gain_linear": 0.0, "gain_angular": 0.0, "deflection_feedforward": False},
-             "hysteresis": 0.0, "switch_dwell_s": 0.0, "redundancy": {"gain": 0.0},
-             "limits": {"max_linear_acceleration": 1e9, "max_angular_acceleration": 1e9,
-                        "max_tcp_speed": 1.0, "sigma_slow": 0.0}}
+    paper = {
+        "hold": {"gain_linear": 0.0, "gain_angular": 0.0, "deflection_feedforward": False},
+        "hysteresis": 0.0,
+        "switch_dwell_s": 0.0,
+        "redundancy": {"gain": 0.0},
+        "limits": {
+            "max_linear_acceleration": 1e9,
+            "max_angular_acceleration": 1e9,
+            "max_tcp_speed": 1.0,
+            "sigma_slow": 0.0,
+        },
+    }
     summary, rec = guide(tmp_path, guide_overrides=paper)
     f = rec.block("hand_base_", ["fx", "fy", "fz"])
     v = rec.block("", ["vx", "vy", "vz"])
@@ -45,8 +53,9 @@ def test_paper_mode_obeys_the_equations(tmp_path: Path) -> None:
 
 def test_back_and_forth_locked_axes_return(tmp_path: Path) -> None:
     """Shortened version of the 10-minute drift test (benchmarks/ runs the full 10 minutes)."""
-    from hgcli.config import load
     from hg_sim.operator import Scenario
+
+    from hgcli.config import load
 
     scenario = load(Scenario, ROOT / "configs" / "scenarios" / "back-and-forth.toml")
     short = tmp_path / "bf.toml"
@@ -66,8 +75,11 @@ def test_back_and_forth_locked_axes_return(tmp_path: Path) -> None:
 
 def test_diagonal_push_does_not_chatter(tmp_path: Path) -> None:
     latched, rec = guide(tmp_path / "a", scenario="diagonal")
-    raw, _ = guide(tmp_path / "b", scenario="diagonal",
-                   guide_overrides={"hysteresis": 0.0, "switch_dwell_s": 0.0})
+    raw, _ = guide(
+        tmp_path / "b",
+        scenario="diagonal",
+        guide_overrides={"hysteresis": 0.0, "switch_dwell_s": 0.0},
+    )
     assert latched["group_switches"] <= 2
     assert raw["group_switches"] > 5 * max(1, latched["group_switches"])
     assert max_abs_deviation_mm(rec).min() < 0.05  # one axis moved, the other stayed
@@ -75,7 +87,6 @@ def test_diagonal_push_does_not_chatter(tmp_path: Path) -> None:
 
 def test_exclusive_mode_runs_paper_scenario(tmp_path: Path) -> None:
     summary, rec = guide(tmp_path, guide_overrides={"mode": "exclusive"})
-    v = rec.block("", ["vx", "vy", "vz"])
     assert abs(rec.tcp_position[-1, 1] - rec.tcp_position[0, 1]) > 0.24
     assert max_abs_deviation_mm(rec)[[0, 2]].max() < 0.09
 
@@ -88,8 +99,14 @@ def test_user_axis_lock_keeps_only_x(tmp_path: Path) -> None:
 
 def test_user_frame_lock(tmp_path: Path) -> None:
     # A user frame turned 45 deg about z: its x axis is the diagonal; only it may move.
-    summary, rec = guide(tmp_path, scenario="diagonal", guide_overrides={
-        "mode": "free", "axes": {"frame": "user", "free": ["x"], "user_rpy_deg": [0, 0, 45]}})
+    summary, rec = guide(
+        tmp_path,
+        scenario="diagonal",
+        guide_overrides={
+            "mode": "free",
+            "axes": {"frame": "user", "free": ["x"], "user_rpy_deg": [0, 0, 45]},
+        },
+    )
     d = rec.tcp_position[-1] - rec.tcp_position[0]
     assert np.linalg.norm(d) > 0.02
     off = abs(np.dot(d, [-np.sqrt(0.5), np.sqrt(0.5), 0.0]))
@@ -131,10 +148,23 @@ def test_stale_wrench_holds_and_stops(tmp_path: Path) -> None:
 
 @pytest.mark.slow
 def test_sigterm_holds_and_keeps_a_readable_recording(tmp_path: Path) -> None:
-    proc = subprocess.Popen([sys.executable, "-m", "hgcli.cli.main", "guide", "--out",
-                             str(tmp_path), "--operator", "hands-off"], cwd=ROOT,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "hgcli.cli.main",
+            "guide",
+            "--out",
+            str(tmp_path),
+            "--operator",
+            "hands-off",
+        ],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )
     deadline = time.monotonic() + 120
     while not (tmp_path / "recording.csv").exists() and time.monotonic() < deadline:
         time.sleep(0.2)

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import pytest
-
 from hgcli.cli.main import main
 
 
@@ -60,7 +58,9 @@ def test_tool_mass_not_positive(capsys, tmp_path: Path) -> None:
 
 
 def test_unreadable_file(capsys, tmp_path: Path) -> None:
-    code, _, err = run(capsys, "guide", "--tool", str(tmp_path / "nope.toml"), "--out", str(tmp_path))
+    code, _, err = run(
+        capsys, "guide", "--tool", str(tmp_path / "nope.toml"), "--out", str(tmp_path)
+    )
     assert code == 2
     assert "file not found" in one_line_error(err)
 
@@ -79,8 +79,9 @@ def test_debug_shows_traceback(capsys, tmp_path: Path) -> None:
 
 
 def test_guide_runs_and_prints_summary(capsys, tmp_path: Path) -> None:
-    code, out, _ = run(capsys, "guide", "--operator", "hands-off", "--duration", "0.3",
-                       "--out", str(tmp_path))
+    code, out, _ = run(
+        capsys, "guide", "--operator", "hands-off", "--duration", "0.3", "--out", str(tmp_path)
+    )
     assert code == 0
     assert "ended: duration 0.3 s reached" in out
     assert (tmp_path / "recording.csv").exists() and (tmp_path / "summary.json").exists()

@@ -12,8 +12,9 @@ from hgcli.core.spatial import Wrench, exp_so3, rpy_to_matrix
 
 finite = st.floats(-1.0, 1.0, allow_nan=False)
 vec3 = st.tuples(finite, finite, finite).map(np.array)
-rotations = st.tuples(st.floats(-np.pi, np.pi), st.floats(-np.pi, np.pi),
-                      st.floats(-np.pi, np.pi)).map(lambda a: rpy_to_matrix(np.array(a)))
+rotations = st.tuples(
+    st.floats(-np.pi, np.pi), st.floats(-np.pi, np.pi), st.floats(-np.pi, np.pi)
+).map(lambda a: rpy_to_matrix(np.array(a)))
 
 
 def test_eq1_tool_pointing_down_by_hand() -> None:
@@ -27,7 +28,9 @@ def test_eq1_tool_pointing_down_by_hand() -> None:
     measured = Wrench(np.array([0.0, -5.0, 19.62]), np.zeros(3))
     hand = compensation.hand_wrench_in_sensor(measured, R_base_sensor, tool)
     np.testing.assert_allclose(hand.force, [0.0, -5.0, 0.0], atol=1e-12)
-    np.testing.assert_allclose(compensation.to_base(R_base_sensor, hand.force), [0, 5, 0], atol=1e-12)
+    np.testing.assert_allclose(
+        compensation.to_base(R_base_sensor, hand.force), [0, 5, 0], atol=1e-12
+    )
 
 
 def test_eq6_moment_of_weight_by_hand() -> None:
@@ -42,8 +45,12 @@ def test_eq6_moment_of_weight_by_hand() -> None:
 
 
 def test_bias_is_removed() -> None:
-    tool = ToolParameters(mass=1.0, com_in_sensor=np.zeros(3), force_bias=np.array([1.0, 2.0, 3.0]),
-                          torque_bias=np.array([0.1, 0.2, 0.3]))
+    tool = ToolParameters(
+        mass=1.0,
+        com_in_sensor=np.zeros(3),
+        force_bias=np.array([1.0, 2.0, 3.0]),
+        torque_bias=np.array([0.1, 0.2, 0.3]),
+    )
     R = np.eye(3)
     measured = compensation.tool_gravity_wrench_in_sensor(R, tool)
     measured = Wrench(measured.force + tool.force_bias, measured.torque + tool.torque_bias)

@@ -52,7 +52,9 @@ def test_unknown_tool_name_lists_available() -> None:
 
 
 def test_override_values_are_validated() -> None:
-    with pytest.raises(ConfigError, match="mode: Input should be 'precision', 'exclusive' or 'free'"):
+    with pytest.raises(
+        ConfigError, match="mode: Input should be 'precision', 'exclusive' or 'free'"
+    ):
         session.load_guide_config(None, {"mode": "turbo"})
 
 

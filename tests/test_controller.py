@@ -25,10 +25,18 @@ def params(tool, guide_config):
 
 def paper_params(params):
     """The paper's open loop: no hold, no feed-forward, no acceleration or speed caps."""
-    return replace(params, hold_gain_linear=0.0, hold_gain_angular=0.0, joint_stiffness=None,
-                   max_linear_acceleration=np.inf, max_angular_acceleration=np.inf,
-                   max_tcp_speed=np.inf, max_tcp_angular_speed=np.inf, hysteresis=0.0,
-                   sigma_threshold=0.0)
+    return replace(
+        params,
+        hold_gain_linear=0.0,
+        hold_gain_angular=0.0,
+        joint_stiffness=None,
+        max_linear_acceleration=np.inf,
+        max_angular_acceleration=np.inf,
+        max_tcp_speed=np.inf,
+        max_tcp_angular_speed=np.inf,
+        hysteresis=0.0,
+        sigma_threshold=0.0,
+    )
 
 
 def measured_with_hand(kin, params, f_hand_base, m_hand_base=np.zeros(3)) -> Wrench:
@@ -117,11 +125,16 @@ comp = st.floats(-60.0, 60.0, allow_nan=False)
 torque = st.floats(-5.0, 5.0, allow_nan=False)
 
 
-@given(st.tuples(comp, comp, comp), st.tuples(torque, torque, torque),
-       st.sampled_from(list(Mode)))
+@given(st.tuples(comp, comp, comp), st.tuples(torque, torque, torque), st.sampled_from(list(Mode)))
 def test_invariants_for_any_hand_wrench(kinematics, params, f, m, mode) -> None:
-    p = replace(params, mode=mode, hold_gain_linear=0.0, hold_gain_angular=0.0,
-                max_linear_acceleration=np.inf, max_angular_acceleration=np.inf)
+    p = replace(
+        params,
+        mode=mode,
+        hold_gain_linear=0.0,
+        hold_gain_angular=0.0,
+        max_linear_acceleration=np.inf,
+        max_angular_acceleration=np.inf,
+    )
     kin = kinematics.compute(HOME)
     raw = measured_with_hand(kin, p, np.array(f), np.array(m))
     state0 = controller.initial_state(kin, HOME, p, raw)

@@ -8,8 +8,20 @@ from pathlib import Path
 import pytest
 
 CORE = Path(__file__).resolve().parent.parent / "hgcli" / "core"
-FORBIDDEN = {"socket", "time", "logging", "rerun", "mujoco", "pinocchio", "io", "os", "pathlib",
-             "subprocess", "threading", "open"}
+FORBIDDEN = {
+    "socket",
+    "time",
+    "logging",
+    "rerun",
+    "mujoco",
+    "pinocchio",
+    "io",
+    "os",
+    "pathlib",
+    "subprocess",
+    "threading",
+    "open",
+}
 
 
 @pytest.mark.parametrize("path", sorted(CORE.glob("*.py")), ids=lambda p: p.name)

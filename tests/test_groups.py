@@ -13,8 +13,9 @@ from hgcli.core.spatial import rpy_to_matrix
 
 comp = st.floats(-50.0, 50.0, allow_nan=False)
 vec3 = st.tuples(comp, comp, comp).map(np.array)
-rotations = st.tuples(st.floats(-np.pi, np.pi), st.floats(-np.pi, np.pi),
-                      st.floats(-np.pi, np.pi)).map(lambda a: rpy_to_matrix(np.array(a)))
+rotations = st.tuples(
+    st.floats(-np.pi, np.pi), st.floats(-np.pi, np.pi), st.floats(-np.pi, np.pi)
+).map(lambda a: rpy_to_matrix(np.array(a)))
 
 
 @pytest.mark.parametrize(

@@ -1,4 +1,4 @@
-"""`hg guide` on the MuJoCo simulation: the acceptance numbers of the foundation, from recordings."""
+"""`hg guide` on the MuJoCo simulation: the foundation's acceptance numbers, from recordings."""
 
 from __future__ import annotations
 
@@ -6,9 +6,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from sim_runs import guide, max_abs_deviation_mm, max_rotation_deg
 
 from hgcli.core.spatial import quat_wxyz_to_matrix
-from sim_runs import guide, max_abs_deviation_mm, max_rotation_deg
 
 
 def test_paper_scenario_ft(tmp_path: Path) -> None:

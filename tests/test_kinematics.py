@@ -71,12 +71,18 @@ def test_tcp_jacobian_by_finite_differences(tool) -> None:
             s1 = kin.compute(q + dq)
             J_fd[:3, i] = (s1.p_base_tcp - s0.p_base_tcp) / eps
             dR = s1.R_base_tcp @ s0.R_base_tcp.T
-            J_fd[3:, i] = np.array([dR[2, 1] - dR[1, 2], dR[0, 2] - dR[2, 0], dR[1, 0] - dR[0, 1]]) / (2 * eps)
+            J_fd[3:, i] = np.array(
+                [dR[2, 1] - dR[1, 2], dR[0, 2] - dR[2, 0], dR[1, 0] - dR[0, 1]]
+            ) / (2 * eps)
         np.testing.assert_allclose(s0.J_base_tcp, J_fd, atol=1e-5)
 
 
 def test_limits_from_the_model() -> None:
     lim = read_limits()
-    np.testing.assert_allclose(np.degrees(lim.q_max), [170, 120, 170, 120, 170, 120, 175], atol=1e-3)
-    np.testing.assert_allclose(np.degrees(lim.qdot_max), [98, 98, 100, 130, 140, 180, 180], atol=1e-3)
+    np.testing.assert_allclose(
+        np.degrees(lim.q_max), [170, 120, 170, 120, 170, 120, 175], atol=1e-3
+    )
+    np.testing.assert_allclose(
+        np.degrees(lim.qdot_max), [98, 98, 100, 130, 140, 180, 180], atol=1e-3
+    )
     np.testing.assert_allclose(lim.tau_max, [176, 176, 110, 110, 110, 40, 40])

@@ -56,7 +56,9 @@ def test_bad_sample_holds_the_last_command(tool, guide_config) -> None:
 
 def test_lost_connection_ends_the_run(tool, guide_config) -> None:
     robot, source, kin, params = _setup(tool, guide_config, None, MockRobotConfig(fail_after=20))
-    source.script = lambda state, k: resting_tool_wrench(params)(state, k) if state.time < 1 else None
+    source.script = lambda state, k: (
+        resting_tool_wrench(params)(state, k) if state.time < 1 else None
+    )
     with robot, source:
         out = loop.run(robot, source, kin, params, [])
     assert not out.ok and out.reason == "robot: mock connection lost"
@@ -66,10 +68,18 @@ def test_lost_connection_ends_the_run(tool, guide_config) -> None:
 def test_stop_condition(tool, guide_config) -> None:
     robot, source, kin, params = _setup(tool, guide_config, None)
     source.script = lambda state, k: np.concatenate(
-        [k.R_base_sensor.T @ (params.tool.mass * params.tool.gravity_in_base), np.cross(
-            params.tool.com_in_sensor, k.R_base_sensor.T @ (params.tool.mass * params.tool.gravity_in_base))])
+        [
+            k.R_base_sensor.T @ (params.tool.mass * params.tool.gravity_in_base),
+            np.cross(
+                params.tool.com_in_sensor,
+                k.R_base_sensor.T @ (params.tool.mass * params.tool.gravity_in_base),
+            ),
+        ]
+    )
     with robot, source:
-        out = loop.run(robot, source, kin, params, [], lambda s: "enough" if s.time >= 0.1 else None)
+        out = loop.run(
+            robot, source, kin, params, [], lambda s: "enough" if s.time >= 0.1 else None
+        )
     assert out.ok and out.reason == "enough"
     # Nothing touched the tool: every command equals the start.
     np.testing.assert_allclose(robot.commands[-1], robot.commands[0], atol=1e-12)

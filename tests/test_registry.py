@@ -32,7 +32,8 @@ def third_party(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
     dist.mkdir()
     (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: acme-hg-plugin\nVersion: 1.0\n")
     (dist / "entry_points.txt").write_text(
-        "[hgcli.robots]\nacme = acme_hg_plugin:ThirdPartyRobot\nbroken = acme_hg_plugin:NotAPlugin\n"
+        "[hgcli.robots]\nacme = acme_hg_plugin:ThirdPartyRobot\n"
+        "broken = acme_hg_plugin:NotAPlugin\n"
         "missing = acme_hg_nothing:Robot\n"
     )
     monkeypatch.syspath_prepend(str(tmp_path))
@@ -57,9 +58,13 @@ def test_third_party_plugin_is_found_and_loaded(third_party: Path) -> None:
 
 
 def test_third_party_plugin_in_hg_plugins(third_party: Path) -> None:
-    out = subprocess.run([sys.executable, "-c", "from hgcli.cli.main import main; main(['plugins'])"],
-                         capture_output=True, text=True, env={"PYTHONPATH": str(third_party),
-                                                              "PATH": ""}, check=True)
+    out = subprocess.run(
+        [sys.executable, "-c", "from hgcli.cli.main import main; main(['plugins'])"],
+        capture_output=True,
+        text=True,
+        env={"PYTHONPATH": str(third_party), "PATH": ""},
+        check=True,
+    )
     assert "acme" in out.stdout and "acme-hg-plugin" in out.stdout
 
 
@@ -79,9 +84,11 @@ def test_unknown_name_lists_installed() -> None:
 
 
 def test_listing_and_cli_import_nothing_heavy() -> None:
-    code = ("import sys; from hgcli.cli.main import main; from hgcli import registry; "
-            "registry.available('robot'); "
-            "bad = [m for m in ('mujoco', 'rerun', 'pinocchio', 'matplotlib') if m in sys.modules]; "
-            "print(bad); sys.exit(1 if bad else 0)")
+    code = (
+        "import sys; from hgcli.cli.main import main; from hgcli import registry; "
+        "registry.available('robot'); "
+        "bad = [m for m in ('mujoco', 'rerun', 'pinocchio', 'matplotlib') if m in sys.modules]; "
+        "print(bad); sys.exit(1 if bad else 0)"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.returncode == 0, out.stdout + out.stderr

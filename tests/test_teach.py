@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import io
-import os
 import signal
 import subprocess
 import sys
@@ -24,12 +23,24 @@ from hgcli.teach import DwellTrigger, KeyTrigger
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def teach_run(out: Path, scenario: str, dwell: float | None = None,
-              stream: str | None = None, duration: float | None = None):
-    req = GuideRequest(robot="sim", wrench="ft", tool=session.load_tool("default"),
-                       guide=session.load_guide_config(default_guide_config("ft")),
-                       scenario=default_scenario("sim", scenario), out=out,
-                       waypoints=out / "waypoints.toml", dwell=dwell, duration=duration)
+def teach_run(
+    out: Path,
+    scenario: str,
+    dwell: float | None = None,
+    stream: str | None = None,
+    duration: float | None = None,
+):
+    req = GuideRequest(
+        robot="sim",
+        wrench="ft",
+        tool=session.load_tool("default"),
+        guide=session.load_guide_config(default_guide_config("ft")),
+        scenario=default_scenario("sim", scenario),
+        out=out,
+        waypoints=out / "waypoints.toml",
+        dwell=dwell,
+        duration=duration,
+    )
     if stream is not None:
         from hgcli import teach
 
@@ -54,8 +65,9 @@ def assert_matches_recording(rec, out: Path) -> None:
         assert rec.time[k] == wp["time"]
         np.testing.assert_allclose(wp["position"], rec.tcp_position[k], rtol=0, atol=1e-9)
         np.testing.assert_allclose(wp["quaternion"], rec.tcp_quaternion[k], rtol=0, atol=1e-9)
-        np.testing.assert_allclose(wp["joints"], rec.block("q_meas_", list("1234567"))[k],
-                                   rtol=0, atol=1e-9)
+        np.testing.assert_allclose(
+            wp["joints"], rec.block("q_meas_", list("1234567"))[k], rtol=0, atol=1e-9
+        )
 
 
 def test_scenario_events_record_poses(tmp_path: Path) -> None:
@@ -65,7 +77,9 @@ def test_scenario_events_record_poses(tmp_path: Path) -> None:
     assert_matches_recording(rec, tmp_path)
     import tomllib
 
-    groups = [w["group"] for w in tomllib.loads((tmp_path / "waypoints.toml").read_text())["waypoints"]]
+    groups = [
+        w["group"] for w in tomllib.loads((tmp_path / "waypoints.toml").read_text())["waypoints"]
+    ]
     assert groups == ["y", "z", "tilt"]
 
 
@@ -96,9 +110,24 @@ def test_key_trigger_reads_lines() -> None:
 
 @pytest.mark.slow
 def test_killed_run_keeps_its_waypoints(tmp_path: Path) -> None:
-    proc = subprocess.Popen([sys.executable, "-m", "hgcli.cli.main", "guide", "--operator", "teach",
-                             "--out", str(tmp_path), "--no-keys", "--rerun", "off"], cwd=ROOT,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "hgcli.cli.main",
+            "guide",
+            "--operator",
+            "teach",
+            "--out",
+            str(tmp_path),
+            "--no-keys",
+            "--rerun",
+            "off",
+        ],
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     path = tmp_path / "waypoints.toml"
     deadline = time.monotonic() + 300
     while time.monotonic() < deadline:
@@ -115,15 +144,30 @@ def test_bad_waypoint_files_one_line(tmp_path: Path, capsys) -> None:
     rec_dir = tmp_path / "run"
     teach_run(rec_dir, "teach")
     corrupt = tmp_path / "corrupt.toml"
-    corrupt.write_text("format_version = 1\nkind = \"waypoints\"\n[[waypoints]]\nname = 3 3\n")
+    corrupt.write_text('format_version = 1\nkind = "waypoints"\n[[waypoints]]\nname = 3 3\n')
     newer = tmp_path / "newer.toml"
-    newer.write_text((rec_dir / "waypoints.toml").read_text().replace("format_version = 1",
-                                                                      "format_version = 99"))
+    newer.write_text(
+        (rec_dir / "waypoints.toml")
+        .read_text()
+        .replace("format_version = 1", "format_version = 99")
+    )
     for bad in (corrupt, newer):
-        code = main(["evaluate", "path-error", str(rec_dir / "recording.csv"), "--nominal", str(bad)])
+        code = main(
+            ["evaluate", "path-error", str(rec_dir / "recording.csv"), "--nominal", str(bad)]
+        )
         err = capsys.readouterr().err
         assert code == 2
         lines = [line for line in err.splitlines() if line.strip()]
         assert len(lines) == 1 and "Traceback" not in err, err
-    assert main(["evaluate", "path-error", str(rec_dir / "recording.csv"), "--nominal",
-                 str(rec_dir / "waypoints.toml")]) == 0
+    assert (
+        main(
+            [
+                "evaluate",
+                "path-error",
+                str(rec_dir / "recording.csv"),
+                "--nominal",
+                str(rec_dir / "waypoints.toml"),
+            ]
+        )
+        == 0
+    )

@@ -11,14 +11,17 @@ from hgcli.config import configs_dir
 
 ROBOT = typer.Option("sim", "--robot", help="Robot driver plugin (hg plugins lists them).")
 WRENCH = typer.Option("ft", "--wrench", help="Wrench source plugin: ft, joint-torque, ...")
-TOOL = typer.Option("default", "--tool",
-                    help="Tool config: a name under configs/tools/ or a .toml file.")
+TOOL = typer.Option(
+    "default", "--tool", help="Tool config: a name under configs/tools/ or a .toml file."
+)
 ROBOT_CONFIG = typer.Option(None, "--robot-config", help="TOML file of robot plugin options.")
 WRENCH_CONFIG = typer.Option(None, "--wrench-config", help="TOML file of wrench plugin options.")
 NETFT_HOST = typer.Option(
-    None, "--netft-host",
+    None,
+    "--netft-host",
     help="Address of the Net F/T sensor (--wrench netft); a loopback address on the simulator "
-         "serves a simulated sensor fed by its flange sensor (docs/netft.md).")
+    "serves a simulated sensor fed by its flange sensor (docs/netft.md).",
+)
 OUT = typer.Option(None, "--out", "-o", help="Run folder; default runs/<date-time>-<command>.")
 SEED = typer.Option(0, "--seed", help="Seed of simulated noise and operator.")
 

@@ -98,9 +98,8 @@ def report(
     results = _evaluate(recordings, nominal)
     files = write_report(results, out)
     if viz_options.enabled:
-        from hgcli.viz.replay import replay_recordings
-
         from hgcli.evaluate import recording_path
+        from hgcli.viz.replay import replay_recordings
 
         for stream in replay_recordings([recording_path(r) for r in recordings], viz_options,
                                         out):

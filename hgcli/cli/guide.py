@@ -17,32 +17,54 @@ def guide(
     wrench: str = common.WRENCH,
     tool: str = common.TOOL,
     operator: str = typer.Option(
-        None, "--operator",
+        None,
+        "--operator",
         help="Simulated operator scenario (configs/scenarios/ name or file): paper, tilt, spin, "
-             "hands-off; default paper on the simulator; 'none' for no operator."),
+        "hands-off; default paper on the simulator; 'none' for no operator.",
+    ),
     config: Path = typer.Option(
-        None, "--config",
+        None,
+        "--config",
         help="Guide config TOML (dead-bands, limits, hold); default configs/guide-<wrench>.toml "
-             "or configs/guide.toml."),
+        "or configs/guide.toml.",
+    ),
     mode: str = typer.Option(
-        None, "--mode", help="precision (the paper's motion groups), exclusive (one group at a "
-                             "time) or free (plain 6-axis admittance, the baseline)."),
+        None,
+        "--mode",
+        help="precision (the paper's motion groups), exclusive (one group at a "
+        "time) or free (plain 6-axis admittance, the baseline).",
+    ),
     rate: float = typer.Option(None, "--rate", help="Control rate [Hz] (default 1000)."),
     duration: float = typer.Option(
-        None, "--duration", help="Stop after this many seconds of robot time; default: when the "
-                                 "scenario ends (simulator) or Ctrl-C."),
+        None,
+        "--duration",
+        help="Stop after this many seconds of robot time; default: when the "
+        "scenario ends (simulator) or Ctrl-C.",
+    ),
     viewer: bool = typer.Option(
-        False, "--viewer", help="Open MuJoCo's viewer and guide the tool with the mouse "
-                                "(double-click the tool, Ctrl + right-drag)."),
+        False,
+        "--viewer",
+        help="Open MuJoCo's viewer and guide the tool with the mouse "
+        "(double-click the tool, Ctrl + right-drag).",
+    ),
     waypoints: Path = typer.Option(
-        None, "--waypoints", help="Teach: the waypoints file poses are recorded to "
-                                  "(default RUN/waypoints.toml; see docs/teach.md)."),
+        None,
+        "--waypoints",
+        help="Teach: the waypoints file poses are recorded to "
+        "(default RUN/waypoints.toml; see docs/teach.md).",
+    ),
     dwell: float = typer.Option(
-        0.0, "--dwell", help="Teach: record the pose when the tool has rested this many "
-                             "seconds after a motion (0: off)."),
+        0.0,
+        "--dwell",
+        help="Teach: record the pose when the tool has rested this many "
+        "seconds after a motion (0: off).",
+    ),
     keys: bool = typer.Option(
-        None, "--keys/--no-keys", help="Teach: Enter or space records the pose (default: on "
-                                       "when the terminal is interactive)."),
+        None,
+        "--keys/--no-keys",
+        help="Teach: Enter or space records the pose (default: on "
+        "when the terminal is interactive).",
+    ),
     robot_config: Path = common.ROBOT_CONFIG,
     wrench_config: Path = common.WRENCH_CONFIG,
     netft_host: str = common.NETFT_HOST,
@@ -71,10 +93,18 @@ def guide(
     wrench_options = common.wrench_options(wrench_config, netft_host)
     run = common.run_dir(out, "guide")
     req = GuideRequest(
-        robot=robot, wrench=wrench, tool=session.load_tool(tool), guide=guide_cfg,
-        scenario=scenario, duration=duration, robot_options=robot_options,
-        wrench_options=wrench_options, out=run,
-        seed=seed, waypoints=waypoints or run / "waypoints.toml", dwell=dwell or None,
+        robot=robot,
+        wrench=wrench,
+        tool=session.load_tool(tool),
+        guide=guide_cfg,
+        scenario=scenario,
+        duration=duration,
+        robot_options=robot_options,
+        wrench_options=wrench_options,
+        out=run,
+        seed=seed,
+        waypoints=waypoints or run / "waypoints.toml",
+        dwell=dwell or None,
         keys=sys.stdin.isatty() if keys is None else keys,
     )
     rerun_sink = None
@@ -91,8 +121,9 @@ def guide(
             rerun_sink.close()  # idempotent; run_guide closes it on every normal end
     if rerun_sink is not None:
         summary["rerun"] = rerun_sink.summary()
-        (req.out / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n",
-                                              encoding="utf-8")
+        (req.out / "summary.json").write_text(
+            json.dumps(summary, indent=2, default=str) + "\n", encoding="utf-8"
+        )
     typer.echo(format_summary(summary))
     if not summary["ok"]:
         raise typer.Exit(1)
@@ -120,8 +151,10 @@ def format_summary(s: dict) -> str:
     if s.get("rerun"):
         lines.append(f"rerun: {s['rerun']['to']}")
     if s.get("waypoints"):
-        lines.append(f"waypoints: {len(s['waypoints'])} recorded to {s['waypoints_file']} "
-                     f"({', '.join(s['waypoints'][:8])}{', ...' if len(s['waypoints']) > 8 else ''})")
+        lines.append(
+            f"waypoints: {len(s['waypoints'])} recorded to {s['waypoints_file']} "
+            f"({', '.join(s['waypoints'][:8])}{', ...' if len(s['waypoints']) > 8 else ''})"
+        )
     return "\n".join(lines)
 
 

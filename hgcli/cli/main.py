@@ -27,8 +27,10 @@ def _global(
     debug: bool = typer.Option(False, "--debug", help="Show tracebacks and debug logging."),
 ) -> None:
     _state["debug"] = debug
-    logging.basicConfig(level=logging.DEBUG if debug else logging.WARNING,
-                        format="%(levelname)s %(name)s: %(message)s")
+    logging.basicConfig(
+        level=logging.DEBUG if debug else logging.WARNING,
+        format="%(levelname)s %(name)s: %(message)s",
+    )
 
 
 app.command(name="guide")(guide_cmd.guide)

@@ -19,7 +19,7 @@ The stages, each a pure function of its own module:
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from enum import Enum
+from enum import StrEnum
 from typing import NamedTuple
 
 import numpy as np
@@ -32,7 +32,7 @@ from hgcli.core.spatial import Twist, Wrench, exp_so3, log_so3, norm, shift_mome
 Array = NDArray[np.float64]
 
 
-class Mode(str, Enum):
+class Mode(StrEnum):
     """How the hand wrench chooses the motion."""
 
     PRECISION = "precision"  # the paper: one base axis + (tilt or spin), eq. (4), (11)
@@ -138,8 +138,12 @@ def deflection(kin: KinematicsSnapshot, wrench_in_sensor: Array, stiffness: Arra
 
 
 def _unbiased(wrench_in_sensor: Wrench, params: ControlParams) -> Array:
-    return np.concatenate([wrench_in_sensor.force - params.tool.force_bias,
-                           wrench_in_sensor.torque - params.tool.torque_bias])
+    return np.concatenate(
+        [
+            wrench_in_sensor.force - params.tool.force_bias,
+            wrench_in_sensor.torque - params.tool.torque_bias,
+        ]
+    )
 
 
 def initial_state(
@@ -162,8 +166,12 @@ def initial_state(
         ff = _unbiased(wrench_in_sensor, params)
         q_cmd = q_cmd + deflection(kin, ff, params.joint_stiffness)
     return ControlState(
-        q_cmd=q_cmd, p_ref=kin.p_base_tcp.copy(), R_ref=kin.R_base_tcp.copy(),
-        twist=np.zeros(6), ff_wrench=ff, q_rest=q_cmd.copy(),
+        q_cmd=q_cmd,
+        p_ref=kin.p_base_tcp.copy(),
+        R_ref=kin.R_base_tcp.copy(),
+        twist=np.zeros(6),
+        ff_wrench=ff,
+        q_rest=q_cmd.copy(),
     )
 
 
@@ -177,8 +185,9 @@ def _mask_matrix(params: ControlParams, R_base_tcp: Array) -> tuple[Array, Array
     return lin, ang
 
 
-def _latch(candidate: int, current: int, none: int, pending: tuple[int, int],
-           dwell_ticks: int) -> tuple[int, tuple[int, int]]:
+def _latch(
+    candidate: int, current: int, none: int, pending: tuple[int, int], dwell_ticks: int
+) -> tuple[int, tuple[int, int]]:
     """Switch from ``current`` to ``candidate`` only after it has won ``dwell_ticks`` in a row."""
     if candidate == current or current == none or candidate == none or dwell_ticks <= 1:
         return candidate, (none, 0)
@@ -190,7 +199,10 @@ def _latch(candidate: int, current: int, none: int, pending: tuple[int, int],
 
 
 def select_motion(
-    force_base: Array, moment_sensor: Array, R_base_sensor: Array, params: ControlParams,
+    force_base: Array,
+    moment_sensor: Array,
+    R_base_sensor: Array,
+    params: ControlParams,
     previous: ControlState,
 ) -> tuple[groups.TranslationCommand, groups.RotationCommand, tuple[int, int], tuple[int, int]]:
     """Stage 3: the force and moment commands of the chosen mode (base frame).
@@ -199,9 +211,12 @@ def select_motion(
     """
     if params.mode is Mode.FREE:
         moment_base = R_base_sensor @ moment_sensor
-        return (groups.TranslationCommand(force_base, groups.NO_AXIS),
-                groups.RotationCommand(moment_base, groups.Rotation.NONE),
-                (groups.NO_AXIS, 0), (0, 0))
+        return (
+            groups.TranslationCommand(force_base, groups.NO_AXIS),
+            groups.RotationCommand(moment_base, groups.Rotation.NONE),
+            (groups.NO_AXIS, 0),
+            (0, 0),
+        )
     dwell = int(round(params.switch_dwell / params.dt))
     trans = groups.select_translation(force_base, previous.axis, params.hysteresis)
     axis, pending = _latch(trans.axis, previous.axis, groups.NO_AXIS, previous.pending, dwell)
@@ -211,11 +226,13 @@ def select_motion(
         trans = groups.TranslationCommand(kept, axis)
     m_xy, m_z = groups.split_moment(moment_sensor, R_base_sensor)
     rot = groups.select_rotation(m_xy, m_z, previous.rotation, params.hysteresis)
-    group, pending_rot = _latch(int(rot.group), int(previous.rotation), 0,
-                                previous.pending_rotation, dwell)
+    group, pending_rot = _latch(
+        int(rot.group), int(previous.rotation), 0, previous.pending_rotation, dwell
+    )
     if group != int(rot.group):
-        rot = groups.RotationCommand(m_xy if group == groups.Rotation.TILT else m_z,
-                                     groups.Rotation(group))
+        rot = groups.RotationCommand(
+            m_xy if group == groups.Rotation.TILT else m_z, groups.Rotation(group)
+        )
     if params.mode is Mode.EXCLUSIVE:
         # Priority spin > tilt > translation, each only if above its threshold.
         if rot.group != groups.Rotation.NONE and norm(rot.moment) > params.rotation.threshold:
@@ -260,12 +277,14 @@ def step(
         moment_sensor = kin.R_base_sensor.T @ (ang_mask @ (kin.R_base_sensor @ moment_sensor))
 
     # 3: motion groups.
-    trans, rot, pending, pending_rot = select_motion(force_base, moment_sensor,
-                                                     kin.R_base_sensor, params, state)
+    trans, rot, pending, pending_rot = select_motion(
+        force_base, moment_sensor, kin.R_base_sensor, params, state
+    )
 
     # 4: dead-band admittance, eq. (18)-(20), then speed cap and bounded acceleration.
-    v = admittance.deadband_velocity(trans.force, params.translation.threshold,
-                                     params.translation.damping)
+    v = admittance.deadband_velocity(
+        trans.force, params.translation.threshold, params.translation.damping
+    )
     w = admittance.deadband_velocity(rot.moment, params.rotation.threshold, params.rotation.damping)
     v = ik.clamp_norm(v, params.max_tcp_speed)
     w = ik.clamp_norm(w, params.max_tcp_angular_speed)
@@ -275,21 +294,33 @@ def step(
     # 5: pose hold towards the reference, which the admittance twist moves.
     p_err = state.p_ref - fb.p_base_tcp
     r_err = log_so3(state.R_ref @ fb.R_base_tcp.T)
-    twist = np.concatenate([v + params.hold_gain_linear * p_err,
-                            w + params.hold_gain_angular * r_err])
+    twist = np.concatenate(
+        [v + params.hold_gain_linear * p_err, w + params.hold_gain_angular * r_err]
+    )
 
     # 6: eq. (21), limits, integration.
-    sol = ik.damped_pseudo_inverse(kc.J_base_tcp, twist, params.sigma_threshold,
-                                   params.max_damping)
+    sol = ik.damped_pseudo_inverse(kc.J_base_tcp, twist, params.sigma_threshold, params.max_damping)
     qdot_task = sol.qdot
     if params.nullspace_gain > 0.0 and state.q_rest is not None:
         qdot_task = qdot_task + ik.nullspace_velocity(
-            sol.nullspace, state.q_cmd, state.q_rest, params.nullspace_gain, params.q_min,
-            params.q_max, params.soft_margin)
+            sol.nullspace,
+            state.q_cmd,
+            state.q_rest,
+            params.nullspace_gain,
+            params.q_min,
+            params.q_max,
+            params.soft_margin,
+        )
     scale = min(
         ik.speed_scale(qdot_task, params.qdot_max),
-        ik.limit_margin_scale(state.q_cmd, qdot_task, params.q_min, params.q_max,
-                              params.soft_margin, params.hard_margin),
+        ik.limit_margin_scale(
+            state.q_cmd,
+            qdot_task,
+            params.q_min,
+            params.q_max,
+            params.soft_margin,
+            params.hard_margin,
+        ),
         ik.singularity_scale(sol.sigma_min, state.sigma, params.sigma_slow, params.sigma_stop),
     )
     qdot = qdot_task * scale
@@ -315,14 +346,30 @@ def step(
     axis = trans.axis if translating else groups.NO_AXIS
     rotation = rot.group if rotating else groups.Rotation.NONE
     new_state = ControlState(
-        q_cmd=q_cmd, p_ref=p_ref, R_ref=R_ref, twist=np.concatenate([v * scale, w * scale]),
-        axis=axis, rotation=rotation, ff_wrench=ff, q_rest=state.q_rest, pending=pending,
-        pending_rotation=pending_rot, sigma=sol.sigma_min)
+        q_cmd=q_cmd,
+        p_ref=p_ref,
+        R_ref=R_ref,
+        twist=np.concatenate([v * scale, w * scale]),
+        axis=axis,
+        rotation=rotation,
+        ff_wrench=ff,
+        q_rest=state.q_rest,
+        pending=pending,
+        pending_rotation=pending_rot,
+        sigma=sol.sigma_min,
+    )
     return StepResult(
-        state=new_state, q_command=q_command, hand_in_sensor=hand,
-        force_cmd_base=trans.force, moment_cmd_base=rot.moment,
-        twist=Twist(twist[:3] * scale, twist[3:] * scale), axis=axis, rotation=rotation,
-        sigma_min=sol.sigma_min, damping=sol.damping, speed_scale=scale,
+        state=new_state,
+        q_command=q_command,
+        hand_in_sensor=hand,
+        force_cmd_base=trans.force,
+        moment_cmd_base=rot.moment,
+        twist=Twist(twist[:3] * scale, twist[3:] * scale),
+        axis=axis,
+        rotation=rotation,
+        sigma_min=sol.sigma_min,
+        damping=sol.damping,
+        speed_scale=scale,
     )
 
 

@@ -1,7 +1,8 @@
 """The three motion groups of the paper, eq. (4) and (7)-(11).
 
 1st group: translate along the one base axis with the largest hand-force component (eq. (4)).
-2nd group ("tilt"): rotate the tool axis, driven by the moment in the tool's xy plane (eq. (7), (8)).
+2nd group ("tilt"): rotate the tool axis, driven by the moment in the tool's xy plane
+(eq. (7), (8)).
 3rd group ("spin"): rotate about the tool axis, driven by the moment along it (eq. (9), (10)).
 Only one of the 2nd and 3rd groups acts at a time, the larger one (eq. (11)).
 

@@ -34,7 +34,7 @@ class JointVelocity(NamedTuple):
 
 
 def adaptive_damping(sigma_min: float, sigma_threshold: float, max_damping: float) -> float:
-    """lambda = max_damping * sqrt(1 - (sigma_min / sigma_threshold)^2) below the threshold, else 0."""
+    """lambda = max_damping sqrt(1 - (sigma_min / sigma_threshold)^2) below it, else 0."""
     if sigma_min >= sigma_threshold or sigma_threshold <= 0.0:
         return 0.0
     return max_damping * float(np.sqrt(1.0 - (sigma_min / sigma_threshold) ** 2))
@@ -64,7 +64,12 @@ def damped_pseudo_inverse(
 
 
 def nullspace_velocity(
-    nullspace: Array, q: Array, q_rest: Array, gain: float, q_min: Array, q_max: Array,
+    nullspace: Array,
+    q: Array,
+    q_rest: Array,
+    gain: float,
+    q_min: Array,
+    q_max: Array,
     soft_margin: float,
 ) -> Array:
     """A joint velocity in the null space of J that leaves the TCP still [rad/s].
@@ -89,7 +94,12 @@ def speed_scale(qdot: Array, qdot_max: Array) -> float:
 
 
 def limit_margin_scale(
-    q: Array, qdot: Array, q_min: Array, q_max: Array, soft_margin: float, hard_margin: float,
+    q: Array,
+    qdot: Array,
+    q_min: Array,
+    q_max: Array,
+    soft_margin: float,
+    hard_margin: float,
 ) -> float:
     """A factor in [0, 1] that slows motion towards a joint limit: the haptic cue near limits.
 
@@ -106,8 +116,9 @@ def limit_margin_scale(
     return float(min(1.0, max(0.0, (float(distance[towards].min()) - hard_margin) / span)))
 
 
-def singularity_scale(sigma: float, sigma_previous: float, sigma_slow: float,
-                      sigma_stop: float) -> float:
+def singularity_scale(
+    sigma: float, sigma_previous: float, sigma_slow: float, sigma_stop: float
+) -> float:
     """A factor in [0, 1] that slows motion into a singularity, the way joint limits do.
 
     While the smallest singular value falls (sigma < sigma_previous) below ``sigma_slow``, the

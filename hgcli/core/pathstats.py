@@ -29,7 +29,9 @@ class PathSummary(NamedTuple):
     max_rotation: float
 
 
-def summarize(t: NDArray[np.float64], p: NDArray[np.float64], quat: NDArray[np.float64]) -> PathSummary:
+def summarize(
+    t: NDArray[np.float64], p: NDArray[np.float64], quat: NDArray[np.float64]
+) -> PathSummary:
     """Summarize positions ``p`` (N x 3, [m]) and quaternions (N x 4, w first) over time ``t``."""
     if len(t) == 0:
         return PathSummary(0.0, 0.0, np.zeros(3), 0, np.zeros(3), 0.0)
@@ -76,9 +78,15 @@ def count_switches(labels: NDArray[np.float64], none: float) -> int:
 
 
 def motion_stats(
-    t: NDArray[np.float64], q_cmd: NDArray[np.float64], twist: NDArray[np.float64],
-    axis: NDArray[np.float64], rotation: NDArray[np.float64], sigma: NDArray[np.float64],
-    q_min: NDArray[np.float64], q_max: NDArray[np.float64], qdot_max: NDArray[np.float64],
+    t: NDArray[np.float64],
+    q_cmd: NDArray[np.float64],
+    twist: NDArray[np.float64],
+    axis: NDArray[np.float64],
+    rotation: NDArray[np.float64],
+    sigma: NDArray[np.float64],
+    q_min: NDArray[np.float64],
+    q_max: NDArray[np.float64],
+    qdot_max: NDArray[np.float64],
 ) -> MotionStats:
     """Statistics of the commanded motion: switches, accelerations, limits, singularity."""
     if len(t) < 3:

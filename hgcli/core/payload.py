@@ -177,8 +177,9 @@ def _per_pose_sigma(sigma: Array, n_poses: int, width: int) -> Array:
     return s
 
 
-def identify_wrench_model(gravity_in_sensor: Array, wrench_in_sensor: Array,
-                          sigma: Array) -> PayloadEstimate:
+def identify_wrench_model(
+    gravity_in_sensor: Array, wrench_in_sensor: Array, sigma: Array
+) -> PayloadEstimate:
     """Mass, centre of mass and bias from resting F/T readings in N poses (10-parameter model).
 
     Args:
@@ -197,15 +198,30 @@ def identify_wrench_model(gravity_in_sensor: Array, wrench_in_sensor: Array,
     res = ls.residual.reshape(n, 6)
     rms = np.sqrt(np.mean(res**2, axis=0))
     return PayloadEstimate(
-        mass=mass, com_in_sensor=com, force_bias=ls.x[4:7].copy(), torque_bias=ls.x[7:10].copy(),
-        mass_std=float(std[0]), com_std=com_std, force_bias_std=std[4:7], torque_bias_std=std[7:10],
-        residual_rms=rms, residual_sigma=np.sqrt(np.mean((res / s) ** 2, axis=0)),
-        condition_number=ls.condition_number, rank=ls.rank, n_poses=n, residuals=res,
+        mass=mass,
+        com_in_sensor=com,
+        force_bias=ls.x[4:7].copy(),
+        torque_bias=ls.x[7:10].copy(),
+        mass_std=float(std[0]),
+        com_std=com_std,
+        force_bias_std=std[4:7],
+        torque_bias_std=std[7:10],
+        residual_rms=rms,
+        residual_sigma=np.sqrt(np.mean((res / s) ** 2, axis=0)),
+        condition_number=ls.condition_number,
+        rank=ls.rank,
+        n_poses=n,
+        residuals=res,
     )
 
 
-def tool_wrench_in_sensor(gravity_in_sensor: Array, mass: float, com_in_sensor: Array,
-                          force_bias: Array, torque_bias: Array) -> Array:
+def tool_wrench_in_sensor(
+    gravity_in_sensor: Array,
+    mass: float,
+    com_in_sensor: Array,
+    force_bias: Array,
+    torque_bias: Array,
+) -> Array:
     """The model's N x 6 readings of the resting tool: [m g_s + f0, c x m g_s + tau0]."""
     g = np.asarray(gravity_in_sensor, dtype=float).reshape(-1, 3)
     weight = mass * g
@@ -234,8 +250,13 @@ class BiasEstimate:
     n_poses: int
 
 
-def estimate_bias(gravity_in_sensor: Array, wrench_in_sensor: Array, mass: float,
-                  com_in_sensor: Array, sigma: Array) -> BiasEstimate:
+def estimate_bias(
+    gravity_in_sensor: Array,
+    wrench_in_sensor: Array,
+    mass: float,
+    com_in_sensor: Array,
+    sigma: Array,
+) -> BiasEstimate:
     """f0 = f - m g_s, tau0 = tau - c x (m g_s), weighted mean over one or more poses.
 
     Args:
@@ -247,20 +268,23 @@ def estimate_bias(gravity_in_sensor: Array, wrench_in_sensor: Array, mass: float
     w = np.asarray(wrench_in_sensor, dtype=float).reshape(-1, 6)
     n = len(g)
     s = _per_pose_sigma(sigma, n, 6)
-    per_pose = w - tool_wrench_in_sensor(g, mass, np.asarray(com_in_sensor, dtype=float),
-                                         np.zeros(3), np.zeros(3))
+    per_pose = w - tool_wrench_in_sensor(
+        g, mass, np.asarray(com_in_sensor, dtype=float), np.zeros(3), np.zeros(3)
+    )
     weights = 1.0 / s**2
     bias = np.sum(per_pose * weights, axis=0) / np.sum(weights, axis=0)
     std = 1.0 / np.sqrt(np.sum(weights, axis=0))
     res = per_pose - bias
     rms = np.sqrt(np.mean(res**2, axis=0))
-    return BiasEstimate(bias[:3], bias[3:], std[:3], std[3:], rms,
-                        np.sqrt(np.mean((res / s) ** 2, axis=0)), n)
+    return BiasEstimate(
+        bias[:3], bias[3:], std[:3], std[3:], rms, np.sqrt(np.mean((res / s) ** 2, axis=0)), n
+    )
 
 
 # -- joint-space model (joint torques) -----------------------------------------------------------
-def joint_regressor(J_base_sensor: Array, R_base_sensor: Array,
-                    gravity_in_base: Array = STANDARD_GRAVITY) -> Array:
+def joint_regressor(
+    J_base_sensor: Array, R_base_sensor: Array, gravity_in_base: Array = STANDARD_GRAVITY
+) -> Array:
     """The n x (4 + n) rows of one pose: tau_ext = Y [m, m c, tau_offset].
 
     tau_ext = J^T [g_base m ; -[g_base]x R_base_sensor (m c)] + tau_offset, the tool's weight
@@ -281,11 +305,16 @@ def joint_regressor(J_base_sensor: Array, R_base_sensor: Array,
     return Y
 
 
-def stack_joint_regressor(J_base_sensor: Array, R_base_sensor: Array,
-                          gravity_in_base: Array = STANDARD_GRAVITY) -> Array:
+def stack_joint_regressor(
+    J_base_sensor: Array, R_base_sensor: Array, gravity_in_base: Array = STANDARD_GRAVITY
+) -> Array:
     """The N n x (4 + n) regressor of N poses."""
-    return np.vstack([joint_regressor(J, R, gravity_in_base)
-                      for J, R in zip(J_base_sensor, R_base_sensor, strict=True)])
+    return np.vstack(
+        [
+            joint_regressor(J, R, gravity_in_base)
+            for J, R in zip(J_base_sensor, R_base_sensor, strict=True)
+        ]
+    )
 
 
 @dataclass(frozen=True)
@@ -315,9 +344,13 @@ class JointPayloadEstimate:
     residuals: Array
 
 
-def identify_joint_model(J_base_sensor: Array, R_base_sensor: Array, tau_external: Array,
-                         sigma: Array,
-                         gravity_in_base: Array = STANDARD_GRAVITY) -> JointPayloadEstimate:
+def identify_joint_model(
+    J_base_sensor: Array,
+    R_base_sensor: Array,
+    tau_external: Array,
+    sigma: Array,
+    gravity_in_base: Array = STANDARD_GRAVITY,
+) -> JointPayloadEstimate:
     """Mass and centre of mass (and joint offsets) from resting external joint torques.
 
     Args:
@@ -337,11 +370,18 @@ def identify_joint_model(J_base_sensor: Array, R_base_sensor: Array, tau_externa
     std = np.sqrt(np.clip(np.diag(ls.covariance), 0.0, None))
     res = ls.residual.reshape(n_poses, n)
     return JointPayloadEstimate(
-        mass=mass, com_in_sensor=com, mass_std=float(std[0]), com_std=com_std,
-        joint_offsets=ls.x[4:].copy(), joint_offsets_std=std[4:],
+        mass=mass,
+        com_in_sensor=com,
+        mass_std=float(std[0]),
+        com_std=com_std,
+        joint_offsets=ls.x[4:].copy(),
+        joint_offsets_std=std[4:],
         residual_rms=np.sqrt(np.mean(res**2, axis=0)),
         residual_sigma=np.sqrt(np.mean((res / s) ** 2, axis=0)),
-        condition_number=ls.condition_number, rank=ls.rank, n_poses=n_poses, residuals=res,
+        condition_number=ls.condition_number,
+        rank=ls.rank,
+        n_poses=n_poses,
+        residuals=res,
     )
 
 
@@ -364,8 +404,9 @@ class GravityCoverage:
     weakest: Array
 
 
-def gravity_coverage(gravity_in_sensor: Array, distinct_deg: float = 10.0,
-                     cone_deg: float = 60.0) -> GravityCoverage:
+def gravity_coverage(
+    gravity_in_sensor: Array, distinct_deg: float = 10.0, cone_deg: float = 60.0
+) -> GravityCoverage:
     """Which gravity directions a pose set has and which it lacks (sensor frame)."""
     g = np.asarray(gravity_in_sensor, dtype=float).reshape(-1, 3)
     u = g / np.linalg.norm(g, axis=1, keepdims=True)
@@ -375,8 +416,9 @@ def gravity_coverage(gravity_in_sensor: Array, distinct_deg: float = 10.0,
             reps.append(d)
     axes = np.vstack([np.eye(3)[i // 2] * (1 if i % 2 == 0 else -1) for i in range(6)])
     nearest = (u @ axes.T).max(axis=0)
-    missing = tuple(name for name, c in zip(HALF_AXES, nearest, strict=True)
-                    if c < np.cos(np.deg2rad(cone_deg)))
+    missing = tuple(
+        name for name, c in zip(HALF_AXES, nearest, strict=True) if c < np.cos(np.deg2rad(cone_deg))
+    )
     d = u - u.mean(axis=0)
     evals, evecs = np.linalg.eigh(d.T @ d / len(u))
     order = np.argsort(evals)[::-1]

@@ -81,8 +81,13 @@ class JointTrajectory:
         return TrajectoryPoint(self.q_start + s * dq, ds * dq, dds * dq)
 
 
-def plan(q_start: Array, q_end: Array, qdot_max: Array | float, qddot_max: Array | float,
-         profile: Profile = "quintic") -> JointTrajectory:
+def plan(
+    q_start: Array,
+    q_end: Array,
+    qdot_max: Array | float,
+    qddot_max: Array | float,
+    profile: Profile = "quintic",
+) -> JointTrajectory:
     """The shortest synchronized move from ``q_start`` to ``q_end`` within the limits.
 
     Args:

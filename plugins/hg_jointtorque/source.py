@@ -26,7 +26,9 @@ class JointTorqueConfig(Strict):
     cutoff_hz: float = Field(20.0, gt=0.0, description="first-order low-pass [Hz]")
 
 
-def wrench_from_joint_torques(J: np.ndarray, tau_ext: np.ndarray, sigma_cutoff: float) -> np.ndarray:
+def wrench_from_joint_torques(
+    J: np.ndarray, tau_ext: np.ndarray, sigma_cutoff: float
+) -> np.ndarray:
     """w = (J^T)^+ tau_ext with singular values below ``sigma_cutoff`` truncated.
 
     Args:

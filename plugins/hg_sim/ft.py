@@ -22,8 +22,9 @@ class FTConfig(Strict):
     force_bias: Vec3 = [0.0, 0.0, 0.0]
     torque_bias: Vec3 = [0.0, 0.0, 0.0]
     rate_hz: float | None = Field(None, gt=0.0, description="sample rate; default every tick")
-    nan_at: float | None = Field(None, ge=0.0, description="fault injection: a NaN sample at this "
-                                                           "time [s] (tests, dry runs)")
+    nan_at: float | None = Field(
+        None, ge=0.0, description="fault injection: a NaN sample at this time [s] (tests, dry runs)"
+    )
 
 
 class FlangeFTSource(WrenchSource):

@@ -45,8 +45,11 @@ class Phase(Strict):
     tremor: float = Field(0.5, ge=0.0)
     tremor_moment: float = Field(0.01, ge=0.0, description="[N m]")
     record: bool = Field(False, description="emit a 'record' event when the phase ends")
-    persist: float = Field(0.5, ge=0.0, description="push harder by this fraction per second "
-                                                    "while the tool does not move [1/s]")
+    persist: float = Field(
+        0.5,
+        ge=0.0,
+        description="push harder by this fraction per second while the tool does not move [1/s]",
+    )
 
 
 class Scenario(Strict):
@@ -181,8 +184,9 @@ class Operator:
         else:
             moment = main * main_value + side * phase.off_axis * main_value
             moment = moment + level * self._tremor(t, self._tremor_m, phase.tremor_moment)
-            force = level * (side * phase.off_axis_force + self._tremor(t, self._tremor_f,
-                                                                         phase.tremor))
+            force = level * (
+                side * phase.off_axis_force + self._tremor(t, self._tremor_f, phase.tremor)
+            )
         return HandWrench(force, moment, tuple(events), False)
 
     def _start(self, index: int, t: float, p_tcp: Array, R_tcp: Array) -> None:

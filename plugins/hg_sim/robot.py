@@ -40,24 +40,30 @@ class SimConfig(Strict):
     stiffness: float = Field(1.0e4, gt=0.0, description="joint servo stiffness [N m/rad]")
     substeps: int = Field(4, ge=1, le=50, description="physics steps per control tick")
     start_q_deg: list[float] | None = Field(None, min_length=7, max_length=7)
-    tool: str | None = Field(None, description="physical tool (name or file); default: the guided one")
+    tool: str | None = Field(
+        None, description="physical tool (name or file); default: the guided one"
+    )
     torque_noise: float = Field(0.05, ge=0.0, description="joint torque noise std [N m]")
     viewer: bool = False
     settle_time: float = Field(1.0, ge=0.0, description="physics run before t = 0 [s]")
-    damping_ratio: float = Field(1.0, gt=0.0, le=5.0,
-                                 description="servo damping ratio, set at the start pose")
+    damping_ratio: float = Field(
+        1.0, gt=0.0, le=5.0, description="servo damping ratio, set at the start pose"
+    )
     velocity_feedforward: bool = Field(
-        True, description="servo adds kv * (commanded joint speed), as industrial servos do")
+        True, description="servo adds kv * (commanded joint speed), as industrial servos do"
+    )
     acceleration_feedforward: bool = Field(
-        True, description="servo adds M(q) * (commanded joint acceleration)")
+        True, description="servo adds M(q) * (commanded joint acceleration)"
+    )
 
 
 def _site(model: mujoco.MjModel, name: str) -> int:
     return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, name)
 
 
-def build_model(tool: ToolConfig, stiffness: float, timestep: float,
-                model_path: Path | None = None) -> mujoco.MjModel:
+def build_model(
+    tool: ToolConfig, stiffness: float, timestep: float, model_path: Path | None = None
+) -> mujoco.MjModel:
     """Load the MJCF and write the tool, the stiffness and the time step into it."""
     model = mujoco.MjModel.from_xml_path(str(model_path or default_model_path()))
     model.opt.timestep = timestep
@@ -96,8 +102,9 @@ def build_model(tool: ToolConfig, stiffness: float, timestep: float,
     return model
 
 
-def set_servo_damping(model: mujoco.MjModel, data: mujoco.MjData, stiffness: float,
-                      ratio: float) -> None:
+def set_servo_damping(
+    model: mujoco.MjModel, data: mujoco.MjData, stiffness: float, ratio: float
+) -> None:
     """kv_i = 2 ratio sqrt(kp M_ii(q)): each servo critically damped (ratio 1) at pose data.qpos,
     with M the joint-space inertia (armature and tool included)."""
     mujoco.mj_forward(model, data)
@@ -136,8 +143,9 @@ class SimRobot(RobotDriver):
         q0 = np.deg2rad(start if start is not None else DEFAULT_START_DEG)
         lo, hi = self.model.jnt_range[:, 0], self.model.jnt_range[:, 1]
         if np.any(q0 < lo) or np.any(q0 > hi):
-            raise ConfigError("start_q_deg", [f"{np.degrees(q0).round(1).tolist()} outside the "
-                                              "joint ranges"])
+            raise ConfigError(
+                "start_q_deg", [f"{np.degrees(q0).round(1).tolist()} outside the joint ranges"]
+            )
         self.data.qpos[:] = q0
         self.data.ctrl[:] = q0
         set_servo_damping(self.model, self.data, self.cfg.stiffness, self.cfg.damping_ratio)
@@ -152,10 +160,12 @@ class SimRobot(RobotDriver):
         self._tcp_site = _site(self.model, "tcp")
         self._grip_site = _site(self.model, "grip")
         self._tool_body = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, "tool")
-        self._force_adr = self.model.sensor_adr[mujoco.mj_name2id(
-            self.model, mujoco.mjtObj.mjOBJ_SENSOR, "ft_force")]
-        self._torque_adr = self.model.sensor_adr[mujoco.mj_name2id(
-            self.model, mujoco.mjtObj.mjOBJ_SENSOR, "ft_torque")]
+        self._force_adr = self.model.sensor_adr[
+            mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SENSOR, "ft_force")
+        ]
+        self._torque_adr = self.model.sensor_adr[
+            mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SENSOR, "ft_torque")
+        ]
         # Let the tool's weight settle on the servos before t = 0.
         for _ in range(int(self.cfg.settle_time / self.model.opt.timestep)):
             mujoco.mj_step(self.model, self.data)
@@ -216,13 +226,17 @@ class SimRobot(RobotDriver):
     def flange_wrench(self) -> WrenchSample:
         # MuJoCo reports the force the parent exerts on the tool; hgcli's sensors report the
         # tool's wrench on the sensor: the opposite.
-        f = -self.data.sensordata[self._force_adr:self._force_adr + 3]
-        tau = -self.data.sensordata[self._torque_adr:self._torque_adr + 3]
+        f = -self.data.sensordata[self._force_adr : self._force_adr + 3]
+        tau = -self.data.sensordata[self._torque_adr : self._torque_adr + 3]
         return WrenchSample(Wrench(f.copy(), tau.copy()), float(self.data.time))
 
     def status(self) -> dict[str, Any]:
-        return {"simulated_time_s": float(self.data.time), "stiffness": self.cfg.stiffness,
-                "substeps": self.cfg.substeps, "tool_mass": self.tool.mass}
+        return {
+            "simulated_time_s": float(self.data.time),
+            "stiffness": self.cfg.stiffness,
+            "substeps": self.cfg.substeps,
+            "tool_mass": self.tool.mass,
+        }
 
     # -- simulation -------------------------------------------------------------------------
     def _advance(self) -> None:
@@ -234,8 +248,9 @@ class SimRobot(RobotDriver):
             self._apply_operator()
         n = self.cfg.substeps
         for i in range(1, n + 1):
-            self.data.ctrl[:] = (self._ctrl_from + (self._ctrl_to - self._ctrl_from) * (i / n)
-                                 + self._lead)
+            self.data.ctrl[:] = (
+                self._ctrl_from + (self._ctrl_to - self._ctrl_from) * (i / n) + self._lead
+            )
             mujoco.mj_step(self.model, self.data)
         if self._viewer is not None:
             if not self._viewer.is_running():
@@ -247,8 +262,10 @@ class SimRobot(RobotDriver):
 
     def tcp_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """Ground-truth TCP pose from the physics (position [m], rotation matrix)."""
-        return (self.data.site_xpos[self._tcp_site].copy(),
-                self.data.site_xmat[self._tcp_site].reshape(3, 3).copy())
+        return (
+            self.data.site_xpos[self._tcp_site].copy(),
+            self.data.site_xmat[self._tcp_site].reshape(3, 3).copy(),
+        )
 
     def _apply_operator(self) -> None:
         assert self.operator is not None
@@ -288,4 +305,3 @@ class SimRobot(RobotDriver):
             events=events,
             q_commanded=self._ctrl_to.copy(),
         )
-
