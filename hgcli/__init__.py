@@ -12,6 +12,7 @@ from hgcli.errors import (
     DriverError,
     HgError,
     NonFiniteSampleError,
+    SessionEndedError,
     WrenchSourceError,
 )
 from hgcli.plugin_api import PluginContext, RobotDriver, RobotState, WrenchSample, WrenchSource
@@ -27,6 +28,7 @@ __all__ = [
     "PluginContext",
     "RobotDriver",
     "RobotState",
+    "SessionEndedError",
     "Strict",
     "ToolConfig",
     "Twist",

@@ -47,6 +47,11 @@ class DriverError(HgError):
     """A robot driver failed: lost connection, refused command, bad state."""
 
 
+class SessionEndedError(DriverError):
+    """The robot's side ended the session normally (e.g. the overlay was stopped on the
+    pendant): the run ends cleanly, with this reason, exit code 0."""
+
+
 class WrenchSourceError(HgError):
     """A wrench source failed: stopped streaming, bad sample, bad configuration."""
 

@@ -13,7 +13,7 @@ import numpy as np
 
 from hgcli.core import controller
 from hgcli.core.snapshot import KinematicsSnapshot
-from hgcli.errors import DriverError, HgError, WrenchSourceError
+from hgcli.errors import DriverError, HgError, SessionEndedError, WrenchSourceError
 from hgcli.kinematics import Kinematics
 from hgcli.plugin_api import RobotDriver, RobotState, WrenchSample, WrenchSource
 
@@ -157,6 +157,8 @@ def run(
                 outcome.first = tick
             outcome.last = tick
             index += 1
+    except SessionEndedError as err:
+        outcome.reason, outcome.ok = f"robot: {err}", True
     except DriverError as err:
         outcome.reason, outcome.ok = f"robot: {err}", False
     except KeyboardInterrupt as err:

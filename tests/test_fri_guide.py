@@ -45,7 +45,7 @@ def test_the_controller_ending_the_overlay_ends_the_guide_run_cleanly(tmp_path: 
     sim = _mujoco_sim(port, overlay_duration_s=1.0)
     with sim:
         summary = _guide(tmp_path, sim, port)
-    assert not summary["ok"]
+    assert summary["ok"]  # a normal end of the session: exit code 0
     assert re.fullmatch(r"robot: controller left COMMANDING_ACTIVE for MONITORING_READY "
                         r"\(quality (GOOD|EXCELLENT)\): the overlay has ended", summary["reason"])
     rec = read_recording(tmp_path / "recording.csv")

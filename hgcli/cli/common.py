@@ -22,6 +22,10 @@ NETFT_HOST = typer.Option(
     help="Address of the Net F/T sensor (--wrench netft); a loopback address on the simulator "
     "serves a simulated sensor fed by its flange sensor (docs/netft.md).",
 )
+FRI_HOST = typer.Option(
+    None, "--fri-host",
+    help="Address of the KUKA controller (--robot iiwa): the FRI datagrams are accepted from "
+         "it only (docs/fri.md).")
 OUT = typer.Option(None, "--out", "-o", help="Run folder; default runs/<date-time>-<command>.")
 SEED = typer.Option(0, "--seed", help="Seed of simulated noise and operator.")
 

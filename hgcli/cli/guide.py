@@ -68,6 +68,7 @@ def guide(
     robot_config: Path = common.ROBOT_CONFIG,
     wrench_config: Path = common.WRENCH_CONFIG,
     netft_host: str = common.NETFT_HOST,
+    fri_host: str = common.FRI_HOST,
     out: Path = common.OUT,
     seed: int = common.SEED,
     rerun: rerun_options.RerunMode = rerun_options.MODE,
@@ -89,6 +90,8 @@ def guide(
     robot_options = session.options_from(robot_config)
     if viewer:
         robot_options["viewer"] = True
+    if fri_host is not None:
+        robot_options["controller_host"] = fri_host
     viz_options = rerun_options.RerunOptions.from_cli(rerun, rerun_file, rerun_url)
     wrench_options = common.wrench_options(wrench_config, netft_host)
     run = common.run_dir(out, "guide")

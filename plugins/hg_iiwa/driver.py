@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from hgcli.errors import DriverError
+from hgcli.errors import DriverError, SessionEndedError
 from hgcli.plugin_api import PluginContext, RobotDriver, RobotState
 from hgcli.robot_model import JOINT_NAMES, read_limits
 
@@ -184,7 +184,8 @@ class IiwaDriver(RobotDriver):
             raise DriverError("iiwa: read() before open()")
         self._stop_keeper()
         if self._ended is not None:
-            raise DriverError(self._ended)
+            raise (SessionEndedError if getattr(self, "_ended_cleanly", False)
+                   else DriverError)(self._ended)
         if self._pending is not None:  # the loop did not command the last tick: hold
             self._answer_pending(self._last_command)
         while True:
@@ -211,7 +212,8 @@ class IiwaDriver(RobotDriver):
     def command(self, q: Array) -> None:
         self._stop_keeper()
         if self._ended is not None:
-            raise DriverError(self._ended)
+            raise (SessionEndedError if getattr(self, "_ended_cleanly", False)
+                   else DriverError)(self._ended)
         if self._pending is None:
             raise DriverError("iiwa: command() without a tick to answer (call read() first)")
         target = np.asarray(q, dtype=float)
@@ -371,8 +373,12 @@ class IiwaDriver(RobotDriver):
         if reaction.changed and len(self._transitions) < _MAX_TRANSITIONS:
             self._transitions.append(f"{reaction.previous.name}->{state.name}")
         if self._active and state is not SessionState.COMMANDING_ACTIVE:
+            # With a good connection this is the application stopping the overlay: a normal
+            # end of the session. With a bad one, the quality stopped it: a failure.
+            good = msg.quality.name in ("GOOD", "EXCELLENT")
             raise self._fail(f"controller left COMMANDING_ACTIVE for {state.name} (quality "
-                             f"{msg.quality.name}): the overlay has ended")
+                             f"{msg.quality.name}): the overlay has ended",
+                             ended_cleanly=good)
         if reaction.previous.commanding and not state.commanding:
             raise self._fail(f"controller ended the overlay before commanding began (now "
                              f"{state.name}, quality {msg.quality.name})")
@@ -446,12 +452,13 @@ class IiwaDriver(RobotDriver):
                 f"in {dt * 1e3:g} ms: {np.degrees(speed[i]):.0f} deg/s > "
                 f"{np.degrees(self._qdot_max[i]):.0f} deg/s")
 
-    def _fail(self, reason: str) -> DriverError:
+    def _fail(self, reason: str, ended_cleanly: bool = False) -> DriverError:
         """Stop commanding for good; the error to raise."""
         self._ended = reason
+        self._ended_cleanly = ended_cleanly
         self._pending = None
         log.info("iiwa: stopped: %s", reason)  # the caller shows the reason
-        return DriverError(reason)
+        return SessionEndedError(reason) if ended_cleanly else DriverError(reason)
 
     # -- state --------------------------------------------------------------------------------
     def _send_period_s(self) -> float:
