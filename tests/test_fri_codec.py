@@ -327,3 +327,14 @@ def test_generated_module_matches_the_proto(tmp_path: Path) -> None:
             f.ClearField("json_name")
     committed = descriptor_pb2.FileDescriptorProto.FromString(fri_pb2.DESCRIPTOR.serialized_pb)
     assert fresh == committed, "regenerate fri_pb2.py (command in fri.proto)"
+
+
+def test_io_values_round_trip() -> None:
+    from hg_iiwa.codec import Framing, decode_monitoring, encode_monitoring
+    from hg_iiwa.messages import Monitoring, Quality, SessionState
+
+    msg = Monitoring(sequence=1, reflected_sequence=0, session_state=SessionState.MONITORING_READY,
+                     quality=Quality.GOOD, io=(("MediaFlange.UserButton", 1.0), ("X", 0.0)))
+    for framing in Framing:
+        back = decode_monitoring(encode_monitoring(msg, framing), framing)
+        assert back.io == msg.io

@@ -130,3 +130,15 @@ def test_paper_scenario_through_fri_reproduces_the_direct_run(tmp_path: Path) ->
     assert fri["main_axis"] == direct["main_axis"] == "y"
     for axis, dev in direct["max_cross_deviation_mm"].items():
         assert fri["max_cross_deviation_mm"][axis] <= 2 * dev, axis
+
+
+def test_media_flange_button_records_waypoints(tmp_path: Path) -> None:
+    """A press of the button the Sunrise application shares over FRI I/O records the pose."""
+    port = free_udp_port()
+    sim = _mujoco_sim(port, overlay_duration_s=1.2, button_presses_s=[0.6, 0.9])
+    with sim:
+        summary = _guide(tmp_path, sim, port, waypoints=tmp_path / "waypoints.toml")
+    assert summary["waypoints"] == ["wp1", "wp2"]
+    from hgcli.evaluate.nominal import load_nominal
+
+    assert len(load_nominal(tmp_path / "waypoints.toml").waypoint_names) == 2

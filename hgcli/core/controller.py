@@ -18,7 +18,7 @@ The stages, each a pure function of its own module:
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from enum import StrEnum
 from typing import NamedTuple
 
@@ -372,7 +372,3 @@ def step(
         speed_scale=scale,
     )
 
-
-def hold(state: ControlState) -> ControlState:
-    """The state of a robot told to hold still: zero twist, same command."""
-    return replace(state, twist=np.zeros(6), axis=groups.NO_AXIS, rotation=groups.Rotation.NONE)

@@ -268,6 +268,8 @@ def decode_monitoring(datagram: bytes, framing: Framing) -> Monitoring:
                    else None),
         ipo=ipo,
         message_identifier=h.messageIdentifier,
+        io=tuple((v.name, float(v.analogValue) if v.HasField("analogValue")
+                  else float(v.digitalValue)) for v in md.readIORequest),
     )
 
 
@@ -305,6 +307,12 @@ def encode_monitoring(msg: Monitoring, framing: Framing) -> bytes:
         md.externalForce.element.extend(np.asarray(msg.external_force, dtype=float).tolist())
     if msg.timestamp is not None:
         md.timestamp.sec, md.timestamp.nanosec = msg.timestamp
+    for name, value in msg.io:
+        io = md.readIORequest.add()
+        io.name = name
+        io.type = pb.BOOLEAN
+        io.direction = pb.INPUT
+        io.digitalValue = int(value)
     if msg.ipo is not None:
         d = m.ipoData
         d.SetInParent()

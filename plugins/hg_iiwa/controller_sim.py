@@ -344,7 +344,12 @@ class ControllerSim:
             q_commanded=self._target if cfg.fri_version.startswith("1.") else None,
             tau_commanded=np.zeros(7), tau_external=sign * bs.tau_external,
             timestamp=(sec, nanosec), ipo=ipo,
+            io=((cfg.button_input, 1.0 if self._button_down(k) else 0.0),),
         )
+
+    def _button_down(self, k: int) -> bool:
+        t = k * self.cfg.send_period_ms * 1e-3
+        return any(0.0 <= t - press < 0.1 for press in self.cfg.button_presses_s)
 
     # -- answers -------------------------------------------------------------------------------
     def _on_datagram(self, datagram: bytes, sender: tuple[str, int], arrived_ns: int) -> None:

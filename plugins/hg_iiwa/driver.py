@@ -114,6 +114,7 @@ class IiwaDriver(RobotDriver):
         self._transitions: list[str] = []
         self._stamp0: tuple[int, int] | None = None
         self._seq0: int | None = None
+        self._button = 0.0  # the record input's last value
         self._start_deadline = float("inf")
         self._carry: tuple[Reaction, Datagram] | None = None  # the first message, from _open
         self._keeper: threading.Thread | None = None
@@ -487,10 +488,18 @@ class IiwaDriver(RobotDriver):
         sign = float(self.cfg.torque_sign)
         zeros = np.zeros(7)
         q_ipo = msg.ipo.q_ipo if msg.ipo is not None else None
+        events: tuple[str, ...] = ()
+        if self.cfg.record_input is not None:
+            value = dict(msg.io).get(self.cfg.record_input)
+            if value is not None:
+                if value > 0.5 >= self._button:
+                    events = ("record",)
+                self._button = value
         return RobotState(
             time=t,
             q=msg.q_measured.copy() if msg.q_measured is not None else zeros,
             tau_measured=sign * (msg.tau_measured if msg.tau_measured is not None else zeros),
             tau_external=sign * (msg.tau_external if msg.tau_external is not None else zeros),
             q_commanded=None if q_ipo is None else q_ipo.copy(),
+            events=events,
         )

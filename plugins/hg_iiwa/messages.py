@@ -122,6 +122,8 @@ class Monitoring:
         timestamp: controller time stamp (Unix seconds, nanoseconds), if sent.
         ipo: interpolator data (COMMANDING_WAIT / COMMANDING_ACTIVE), or None.
         message_identifier: ``header.messageIdentifier`` (:data:`MONITORING_ID`).
+        io: ``monitorData.readIORequest``: (name, value) of the inputs the application
+            shares (a digital or boolean input's value as a float), e.g. a media-flange button.
     """
 
     sequence: int
@@ -143,6 +145,7 @@ class Monitoring:
     timestamp: tuple[int, int] | None = None
     ipo: IpoData | None = None
     message_identifier: int = MONITORING_ID
+    io: tuple[tuple[str, float], ...] = ()
 
     @property
     def time_s(self) -> float | None:

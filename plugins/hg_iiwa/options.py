@@ -32,6 +32,10 @@ class IiwaConfig(Strict):
                                    description="wait this long for COMMANDING_ACTIVE [s]")
     receive_timeout_s: float = Field(0.1, gt=0.0, le=10.0,
                                      description="stop if nothing arrives for this long [s]")
+    record_input: str | None = Field(
+        "MediaFlange.UserButton",
+        description="an input the Sunrise application shares over FRI (readIORequest): a "
+                    "press (rising edge) records the pose (hg guide --waypoints); None: off")
     torque_sign: Literal[1, -1] = Field(
         1, description="multiplies measuredTorque and externalTorque so that "
                        "tau_external = J^T w_ext (docs/fri.md, 'Torque sign')")

@@ -67,6 +67,11 @@ class ControllerSimConfig(Strict):
     reorder: float = Field(0.0, ge=0.0, le=0.5, description="chance a message is sent after "
                                                             "the next one [0..1]")
     torque_sign: Literal[1, -1] = Field(1, description="sign the joint torques are sent with")
+    button_input: str = Field("MediaFlange.UserButton",
+                              description="the input shared over FRI (readIORequest)")
+    button_presses_s: list[float] = Field(
+        [], description="times [s] after the first message at which the button is pressed "
+                        "(held 0.1 s), to dry-run teaching")
     check_limits: bool = Field(True, description="end the overlay on a target beyond the "
                                                  "joint ranges or speeds")
     lockstep: bool = Field(
