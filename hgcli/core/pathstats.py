@@ -7,6 +7,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from hgcli.core import patherror
 from hgcli.core.spatial import quat_wxyz_to_matrix, rotation_angle
 
 AXES = "xyz"
@@ -50,8 +51,8 @@ def summarize(
 
 class MotionStats(NamedTuple):
     """Attributes:
-    group_switches: changes of the selected translation axis or rotation group (ignoring
-        "none" in between: x, none, x is no switch; x, none, y is one).
+    group_switches: changes of the active motion group (hgcli.core.patherror's definition:
+        idle ticks between two groups do not count).
     peak_linear_acceleration: of the commanded TCP linear velocity [m/s^2].
     peak_angular_acceleration: [rad/s^2].
     peak_joint_speed_ratio: max over joints and time of |q_dot| / q_dot_max of the command.
@@ -67,14 +68,6 @@ class MotionStats(NamedTuple):
     closest_limit: float
     closest_limit_joint: int
     min_sigma: float
-
-
-def count_switches(labels: NDArray[np.float64], none: float) -> int:
-    """Changes between different non-``none`` labels, skipping ``none`` runs."""
-    active = labels[labels != none]
-    if len(active) < 2:
-        return 0
-    return int(np.count_nonzero(np.diff(active) != 0))
 
 
 def motion_stats(
@@ -97,7 +90,9 @@ def motion_stats(
     qdot = np.abs(np.diff(q_cmd, axis=0) / dt[:, None]) / qdot_max
     distance = np.minimum(q_cmd - q_min, q_max - q_cmd)
     k = np.unravel_index(np.argmin(distance), distance.shape)
-    switches = count_switches(axis, -1.0) + count_switches(rotation, 0.0)
+    codes = patherror.group_codes(axis, rotation, twist[:, :3], twist[:, 3:],
+                                  patherror.SegmentParams())
+    switches = patherror.count_switches(codes)
     return MotionStats(
         switches,
         float(np.nanmax(np.linalg.norm(acc[:, :3], axis=1))),
