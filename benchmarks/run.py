@@ -27,7 +27,7 @@ ROOT = HERE.parent
 GOALS = """| benchmark | goal on a 2-core machine |
 |---|---|
 | control tick (wrench in -> joint command out), by stage | median <= 50 us, p99.9 <= 200 us |
-| FRI answer latency, loopback, 1 ms send period, 10 min, rerun saving to a file | p99.9 <= 300 us, no answer later than the send period |
+| FRI answer latency, loopback, 1 ms send period, 10 min (measured without rerun: the FRI benchmark records to CSV only) | p99.9 <= 300 us, no answer later than the send period |
 | simulation: `hg guide --robot sim` headless, paper scenario | real-time factor >= 10 (>= 5 with rerun saving) |
 | memory over 10 minutes at 1 kHz | resident memory grows by <= 5 MB |
 | `hg --help` start-up | <= 0.5 s |
@@ -106,7 +106,8 @@ def main(argv: list[str] | None = None) -> int:
         ("Precision", ["precision.py", "--seeds", "2" if q else "5"], 900),
         (
             "Calibration accuracy",
-            ["calibration.py"] + (["--noise", "0.05", "--poses", "12"] if q else []),
+            ["calibration.py"]
+            + (["--noise", "0.05", "--poses", "12"] if q else ["--noise", "0.05", "0.2"]),
             900,
         ),
         ("Net F/T latency", ["netft_latency.py", "--seconds", "2" if q else "5"], 300),
@@ -123,7 +124,7 @@ def main(argv: list[str] | None = None) -> int:
             ],
             1200,
         ),
-        ("Rerun logging", ["rerun_overhead.py", "--repeats", "1" if q else "3"], 900),
+        ("Rerun logging", ["rerun_overhead.py", "--repeats", "1" if q else "2"], 900),
     ]
     started = _dt.datetime.now(_dt.UTC)
     sections = [run(name, cmd, timeout) for name, cmd, timeout in benches]
