@@ -23,7 +23,7 @@ log = logging.getLogger(__name__)
 class Tick(NamedTuple):
     """Everything one control tick saw and did; sinks receive it."""
 
-    index: int
+    number: int  # ticks since the run started, from 0
     state: RobotState
     kin: KinematicsSnapshot
     sample: WrenchSample

@@ -8,8 +8,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from importlib import metadata
+from typing import TYPE_CHECKING
 
 from hgcli.errors import PluginLoadError, UnknownPluginError
+
+if TYPE_CHECKING:
+    from hgcli.plugin_api import RobotDriver, WrenchSource
 
 GROUPS = {"robot": "hgcli.robots", "wrench": "hgcli.wrench_sources"}
 
@@ -31,7 +35,7 @@ def available(kind: str) -> dict[str, PluginInfo]:
     return found
 
 
-def load(kind: str, name: str) -> type:
+def load(kind: str, name: str) -> type[RobotDriver] | type[WrenchSource]:
     """Import and return the plugin class registered as ``name``."""
     from hgcli.plugin_api import RobotDriver, WrenchSource
 

@@ -120,7 +120,8 @@ class KeyTrigger:
         if self._restore is not None:
             import termios
 
-            termios.tcsetattr(self.stream.fileno(), termios.TCSADRAIN, self._restore)
+            termios.tcsetattr(self.stream.fileno(), termios.TCSADRAIN,
+                              self._restore)  # type: ignore[arg-type]
             self._restore = None
 
 
