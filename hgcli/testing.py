@@ -97,7 +97,10 @@ class ScriptedWrenchSource(WrenchSource):
         self.script = script
 
     def read(self, state: RobotState, kin: KinematicsSnapshot) -> WrenchSample:
-        w = self.script(state, kin) if self.script else np.asarray(self.config.wrench, dtype=np.float64)  # type: ignore[attr-defined]
+        if self.script is not None:
+            w = self.script(state, kin)
+        else:
+            w = np.asarray(self.config.wrench, dtype=np.float64)  # type: ignore[attr-defined]
         if isinstance(w, Exception):
             raise w
         return WrenchSample(Wrench.from_array(np.asarray(w, dtype=np.float64)), state.time)
