@@ -3,6 +3,7 @@ sinks (recording, viewer) meet."""
 
 from __future__ import annotations
 
+import gc
 import logging
 import time
 from collections.abc import Callable, Sequence
@@ -82,7 +83,7 @@ class RunOutcome:
     events: list[tuple[float, str]] = field(default_factory=list)
 
 
-def run(
+def _run(
     robot: RobotDriver,
     source: WrenchSource,
     kinematics: Kinematics,
@@ -92,11 +93,7 @@ def run(
     feedback: str = "measured",
     watchdog: Watchdog | None = None,
 ) -> RunOutcome:
-    """Run hand-guiding until ``should_stop`` names a reason, a plugin fails, or Ctrl-C.
-
-    The robot and the source must be open. On any failure the robot is told to hold the last
-    command it was sent, and the reason is returned (not raised): the recording is kept.
-    """
+    """The loop itself; see :func:`run`."""
     source.bind(robot)
     state = robot.read()
     kin = kinematics.compute(state.q)
@@ -169,3 +166,33 @@ def run(
         outcome.reason, outcome.ok = str(err) or "interrupted (Ctrl-C)", True
     outcome.ticks = index
     return outcome
+
+
+def run(
+    robot: RobotDriver,
+    source: WrenchSource,
+    kinematics: Kinematics,
+    params: controller.ControlParams,
+    sinks: Sequence[Sink] = (),
+    should_stop: Callable[[RobotState], str | None] = lambda state: None,
+    feedback: str = "measured",
+    watchdog: Watchdog | None = None,
+) -> RunOutcome:
+    """Run hand-guiding until ``should_stop`` names a reason, a plugin fails, or Ctrl-C.
+
+    The robot and the source must be open. On any failure the robot is told to hold the last
+    command it was sent, and the reason is returned (not raised): the recording is kept.
+
+    Python's cyclic garbage collector stops the interpreter at moments of its own choosing; a
+    full collection walks every object of the process (MuJoCo, Pinocchio, pydantic models: tens
+    of milliseconds). Everything alive before the first tick is collected once and frozen out
+    of the collector's reach, so the collections during the run only walk what the run made.
+    (Switching the collector off is not an option: a tick leaves about 1 kB of cyclic garbage,
+    measured.)
+    """
+    gc.collect()
+    gc.freeze()
+    try:
+        return _run(robot, source, kinematics, params, sinks, should_stop, feedback, watchdog)
+    finally:
+        gc.unfreeze()
