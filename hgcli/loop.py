@@ -3,10 +3,11 @@ sinks (recording, viewer) meet."""
 
 from __future__ import annotations
 
+import contextlib
 import gc
 import logging
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import NamedTuple, Protocol
 
@@ -83,7 +84,20 @@ class RunOutcome:
     events: list[tuple[float, str]] = field(default_factory=list)
 
 
-def _run(
+
+@contextlib.contextmanager
+def _frozen_heap() -> Iterator[None]:
+    """Collect once and freeze everything alive, for the duration of the run (see run())."""
+    gc.collect()
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
+
+
+@_frozen_heap()
+def run(
     robot: RobotDriver,
     source: WrenchSource,
     kinematics: Kinematics,
@@ -93,7 +107,18 @@ def _run(
     feedback: str = "measured",
     watchdog: Watchdog | None = None,
 ) -> RunOutcome:
-    """The loop itself; see :func:`run`."""
+    """Run hand-guiding until ``should_stop`` names a reason, a plugin fails, or Ctrl-C.
+
+    The robot and the source must be open. On any failure the robot is told to hold the last
+    command it was sent, and the reason is returned (not raised): the recording is kept.
+
+    Python's cyclic garbage collector stops the interpreter at moments of its own choosing; a
+    full collection walks every object of the process (MuJoCo, Pinocchio, pydantic models: tens
+    of milliseconds). Everything alive before the first tick is collected once and frozen out
+    of the collector's reach, so the collections during the run only walk what the run made.
+    (Switching the collector off is not an option: a tick leaves about 1 kB of cyclic garbage,
+    measured.)
+    """
     source.bind(robot)
     state = robot.read()
     kin = kinematics.compute(state.q)
@@ -167,32 +192,3 @@ def _run(
     outcome.ticks = index
     return outcome
 
-
-def run(
-    robot: RobotDriver,
-    source: WrenchSource,
-    kinematics: Kinematics,
-    params: controller.ControlParams,
-    sinks: Sequence[Sink] = (),
-    should_stop: Callable[[RobotState], str | None] = lambda state: None,
-    feedback: str = "measured",
-    watchdog: Watchdog | None = None,
-) -> RunOutcome:
-    """Run hand-guiding until ``should_stop`` names a reason, a plugin fails, or Ctrl-C.
-
-    The robot and the source must be open. On any failure the robot is told to hold the last
-    command it was sent, and the reason is returned (not raised): the recording is kept.
-
-    Python's cyclic garbage collector stops the interpreter at moments of its own choosing; a
-    full collection walks every object of the process (MuJoCo, Pinocchio, pydantic models: tens
-    of milliseconds). Everything alive before the first tick is collected once and frozen out
-    of the collector's reach, so the collections during the run only walk what the run made.
-    (Switching the collector off is not an option: a tick leaves about 1 kB of cyclic garbage,
-    measured.)
-    """
-    gc.collect()
-    gc.freeze()
-    try:
-        return _run(robot, source, kinematics, params, sinks, should_stop, feedback, watchdog)
-    finally:
-        gc.unfreeze()
