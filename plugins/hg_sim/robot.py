@@ -46,7 +46,14 @@ from hgcli.api import (
 )
 
 from .operator import HandConfig, Operator, Scenario
-from .twin import RobotGravityModel, TwinArm, TwinConfig, joint_errors, two_mass_mjcf
+from .twin import (
+    RobotGravityModel,
+    TwinArm,
+    TwinConfig,
+    joint_errors,
+    two_mass_mjcf,
+    with_fixture,
+)
 
 log = logging.getLogger(__name__)
 
@@ -275,6 +282,8 @@ class SimRobot(RobotDriver):
         self.model = mujoco.MjModel.from_xml_string(xml)
         self.model.opt.timestep = self.period / self.cfg.substeps
         write_tool(self.model, self.tool)
+        if cfg.fixture:
+            xml = with_fixture(xml)
         mujoco.mj_setConst(self.model, mujoco.MjData(self.model))  # the tool's mass, everywhere
         self._twin = TwinArm(
             self.model, names, cfg, RobotGravityModel(self.model_path, masses), stiffness,

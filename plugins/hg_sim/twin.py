@@ -117,6 +117,34 @@ class TwinConfig(Strict):
     ft_latency_cycles: int = Field(
         1, ge=0, le=20, description="F/T sample latency [control periods]"
     )
+    fixture: bool = Field(
+        False,
+        description="the tool clamped in a rigid fixture at the start pose (a weld of the tool "
+        "body to the world, about 1e8 N/m): the set-up of hg calibrate --joint-stiffness",
+    )
+
+
+#: The fixture's constraint: stiff enough that a 40 N wrench moves the tool by about 1 um
+#: (measured), 40x stiffer than the arm's own joints seen at the TCP.
+FIXTURE_SOLREF = "0.0005 1"
+FIXTURE_SOLIMP = "0.99 0.9999 0.0001 0.5 2"
+
+
+def with_fixture(xml_text: str) -> str:
+    """The MJCF with a fixture: a mocap body ``fixture`` and an inactive weld of the body
+    ``tool`` to it (:meth:`TwinArm.clamp` places the fixture at the tool and activates it)."""
+    root = ET.fromstring(xml_text)
+    world = root.find("worldbody")
+    if world is None or not any(b.get("name") == "tool" for b in root.iter("body")):
+        raise ValueError("the model has no body named 'tool' to clamp")
+    ET.SubElement(world, "body", name="fixture", mocap="true")
+    equality = root.find("equality")
+    if equality is None:
+        equality = ET.SubElement(root, "equality")
+    ET.SubElement(equality, "weld", name="fixture", body1="tool", body2="fixture",
+                  relpose="0 0 0 1 0 0 0", active="false", solref=FIXTURE_SOLREF,
+                  solimp=FIXTURE_SOLIMP)
+    return ET.tostring(root, encoding="unicode")
 
 
 def joint_errors(value: float | list[float] | None, spread: float, n: int,
@@ -418,9 +446,25 @@ class TwinArm:
         if self.cfg.softening:
             # The linear spring is MuJoCo's; the softening near zero torque is added here.
             delta = self.data.qpos[self.ix.link_qpos]
+        if self.cfg.fixture:
+            self.clamp()
+            for _ in range(steps // 2):
+                self._physics_step(theta0)
             lost = self.stiffness * delta * (1.0 - self._softness(delta))
             self.data.qfrc_applied[self.ix.link_dof] += lost
         mujoco.mj_step(self.model, self.data)
+
+    def clamp(self) -> None:
+        """Clamp the tool where it is: the fixture placed at the tool body, the weld active."""
+        tool = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, "tool")
+        fixture = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, "fixture")
+        weld = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_EQUALITY, "fixture")
+        if min(tool, fixture, weld) < 0:
+            raise ValueError("the twin was built without a fixture (twin.fixture = false)")
+        mocap = self.model.body_mocapid[fixture]
+        self.data.mocap_pos[mocap] = self.data.xpos[tool]
+        self.data.mocap_quat[mocap] = self.data.xquat[tool]
+        self.data.eq_active[weld] = 1
 
     # -- what the robot reports -----------------------------------------------------------------
     def _derivatives(self, q: Array) -> tuple[Array, Array]:
