@@ -7,8 +7,10 @@ Format (``recording.csv``, documented in ``docs/recording-format.md``):
 - line 2: the comma-separated column names (:data:`COLUMNS`);
 - then one row per control tick, every value a float written with 17 significant digits.
 
-Rows are appended in blocks and flushed, so a run that is killed keeps all but its last block;
-a reader drops an incomplete last line with a warning. A block is one write of whole lines: a
+Each row is formatted when it is written (one ``%`` of a line template, tens of microseconds),
+so the cost is the same at every tick instead of a block's worth (milliseconds) at every
+block. Rows are appended in blocks and flushed, so a run that is killed keeps all but its last
+block; a reader drops an incomplete last line with a warning. A block is one write of whole lines: a
 Ctrl-C or SIGTERM that arrives during it is taken after it, a write that fails part-way (a full
 disk) is cut back to the last whole block, so no row is written twice and no line is torn.
 """
@@ -16,7 +18,6 @@ disk) is cut back to the last whole block, so no row is written twice and no lin
 from __future__ import annotations
 
 import contextlib
-import io
 import json
 import logging
 import os
@@ -132,7 +133,8 @@ class RecordingWriter:
     ) -> None:
         self.path = path
         self.columns = columns
-        self._rows: list[NDArray[np.float64]] = []
+        self._rows: list[str] = []  # formatted lines not yet in the file
+        self._line = ",".join(["%.17g"] * len(columns)) + "\n"  # what np.savetxt writes
         self._block = block
         self.count = 0
         self.failed: str | None = None  # why writing stopped (then nothing more is written)
@@ -152,16 +154,14 @@ class RecordingWriter:
             )
         if self.failed is not None:
             raise RecordingError(f"{self.path}: {self.failed}")
-        self._rows.append(row)
+        self._rows.append(self._line % tuple(row.tolist()))
         self.count += 1
         if len(self._rows) >= self._block:
             self.flush()
 
     def flush(self) -> None:
         if self._rows and self.failed is None:
-            buf = io.StringIO()
-            np.savetxt(buf, np.vstack(self._rows), fmt="%.17g", delimiter=",")
-            self._append(buf.getvalue(), len(self._rows))
+            self._append("".join(self._rows), len(self._rows))
 
     def _append(self, text: str, rows: int = 0) -> None:
         """Write ``text`` (whole lines) at the end of the file, then drop ``rows`` buffered

@@ -258,6 +258,9 @@ class SimRobot(RobotDriver):
         self._qdot_cmd = np.zeros(self._n)
         self._qddot_cmd = np.zeros(self._n)
         self._accel_alpha = 1.0 - np.exp(-2.0 * np.pi * 30.0 * self.period)
+        n = self.cfg.substeps
+        self._fractions = (np.arange(1, n + 1) / n)[:, None]  # i / n, a column
+        self._inertial = np.zeros(self.model.nv)
         # Let the tool's weight settle on the servos before t = 0.
         for _ in range(int(self.cfg.settle_time / self.model.opt.timestep)):
             mujoco.mj_step(self.model, self.data)
@@ -279,11 +282,11 @@ class SimRobot(RobotDriver):
             Path(self.model_path).read_text(encoding="utf-8"), names, stiffness,
             cfg.transmission_damping, (cfg.coulomb_friction, cfg.viscous_friction), lengths,
         )
+        if cfg.fixture:
+            xml = with_fixture(xml)
         self.model = mujoco.MjModel.from_xml_string(xml)
         self.model.opt.timestep = self.period / self.cfg.substeps
         write_tool(self.model, self.tool)
-        if cfg.fixture:
-            xml = with_fixture(xml)
         mujoco.mj_setConst(self.model, mujoco.MjData(self.model))  # the tool's mass, everywhere
         self._twin = TwinArm(
             self.model, names, cfg, RobotGravityModel(self.model_path, masses), stiffness,
@@ -328,9 +331,8 @@ class SimRobot(RobotDriver):
             # Differentiating a command twice amplifies its tick-to-tick jitter: low-pass it.
             qddot_raw = (qdot_cmd - self._qdot_cmd) / self.period
             self._qddot_cmd += self._accel_alpha * (qddot_raw - self._qddot_cmd)
-            inertial = np.zeros(self.model.nv)
-            mujoco.mj_mulM(self.model, self.data, inertial, self._qddot_cmd)
-            lead += inertial
+            mujoco.mj_mulM(self.model, self.data, self._inertial, self._qddot_cmd)
+            lead += self._inertial
         self._qdot_cmd = qdot_cmd
         self._lead = lead / self.cfg.stiffness
         self._ctrl_from = self._ctrl_to
@@ -379,12 +381,15 @@ class SimRobot(RobotDriver):
             self._twin.advance()
             self._sync_viewer()
             return
-        n = self.cfg.substeps
-        for i in range(1, n + 1):
-            self.data.ctrl[:] = (
-                self._ctrl_from + (self._ctrl_to - self._ctrl_from) * (i / n) + self._lead
-            )
-            mujoco.mj_step(self.model, self.data)
+        # Every substep's set-point at once, with the arithmetic of
+        # ctrl_from + (ctrl_to - ctrl_from) * (i / n) + lead for i = 1 ... n, element by element.
+        setpoints = (
+            self._ctrl_from + (self._ctrl_to - self._ctrl_from) * self._fractions + self._lead
+        )
+        model, data, ctrl = self.model, self.data, self.data.ctrl
+        for setpoint in setpoints:
+            ctrl[:] = setpoint
+            mujoco.mj_step(model, data)
         self._sync_viewer()
 
     def _sync_viewer(self) -> None:

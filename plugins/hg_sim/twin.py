@@ -228,6 +228,17 @@ def indices(model: mujoco.MjModel, joints: tuple[str, ...]) -> TwinIndices:
                        model.jnt_qposadr[link], model.jnt_dofadr[link])
 
 
+def as_slice(index: NDArray[np.int64]) -> slice | NDArray[np.int64]:
+    """A slice that selects the same elements as ``index`` when they are evenly spaced (a
+    view, no copy, when reading; what :func:`two_mass_mjcf` makes: motor and link sides
+    alternate), else ``index`` itself."""
+    if len(index) >= 2:
+        step = int(index[1] - index[0])
+        if step > 0 and np.array_equal(index, index[0] + step * np.arange(len(index))):
+            return slice(int(index[0]), int(index[-1]) + 1, step)
+    return index
+
+
 class RobotGravityModel:
     """The robot's own rigid-body model of the arm's weight: the model file's links with masses
     off by a few per cent, no tool (as with no load data set)."""
@@ -250,14 +261,26 @@ class RobotGravityModel:
         for k, b in enumerate(arm):
             self.model.body_mass[b] *= 1.0 + mass_errors[k % len(mass_errors)]
         self.data = mujoco.MjData(self.model)
+        # A second state for torque(), always at rest: its velocity terms (cvel, cdof_dot)
+        # are computed once, zero, and stay so.
+        self._static = mujoco.MjData(self.model)
+        mujoco.mj_forward(self.model, self._static)
+        self._bias = np.zeros(self.model.nv)
 
     def torque(self, q: Array) -> Array:
         """The joint torques that hold the arm still at ``q`` [N·m] (= minus gravity's
-        generalized force, in this model)."""
-        self.data.qpos[:] = q
-        self.data.qvel[:] = 0.0
-        mujoco.mj_forward(self.model, self.data)
-        return self.data.qfrc_bias.copy()
+        generalized force, in this model).
+
+        Only what the bias force needs is computed (positions, composite inertias, then the
+        recursive Newton-Euler pass at zero velocity): the numbers of ``mj_forward``'s
+        ``qfrc_bias``, bit for bit, at less than half its cost. It runs at every physics step.
+        """
+        d = self._static
+        d.qpos[:] = q
+        mujoco.mj_kinematics(self.model, d)
+        mujoco.mj_comPos(self.model, d)
+        mujoco.mj_rne(self.model, d, 0, self._bias)
+        return self._bias.copy()
 
     def inverse_dynamics(self, q: Array, qd: Array, qdd: Array) -> Array:
         """The joint torques this model says move the arm as (q, qd, qdd) [N·m]: inertia,
@@ -358,6 +381,9 @@ class TwinArm:
         self.cfg = cfg
         self.n = len(joints)
         self.ix = indices(model, joints)
+        # The same indices as slices for the per-step code (views instead of gathers).
+        self._motor_q, self._motor_v = as_slice(self.ix.motor_qpos), as_slice(self.ix.motor_dof)
+        self._link_q, self._link_v = as_slice(self.ix.link_qpos), as_slice(self.ix.link_dof)
         self.robot_model = robot_model
         self.stiffness = stiffness
         self.period = period
@@ -365,6 +391,7 @@ class TwinArm:
         self.sensors = TwinSensors(cfg, self.n, rng)
         self.ft = FlangeSensorModel(cfg, period, rng)
         self.tcp_site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "tcp")
+        self._fractions: dict[int, Array] = {}  # substep -> i / substeps, as a column
 
     # -- state ---------------------------------------------------------------------------------
     @property
@@ -419,40 +446,13 @@ class TwinArm:
         self.model.dof_damping[self.ix.link_dof] = damping
         for _ in range(steps // 2):
             self._physics_step(theta0)
-        self.data.time = 0.0
-        mujoco.mj_forward(self.model, self.data)
-        self._reported = self.sensors.joint_positions(self.theta)
-
-    # -- the position loop ----------------------------------------------------------------------
-    def command(self, q: Array) -> None:
-        """A joint command from the controller (in its reported joint frame)."""
-        self.queue.append(np.asarray(q, dtype=float).copy())
-
-    def advance(self) -> None:
-        """One control period: the delayed command, interpolated, tracked by the servo."""
-        target = self.queue.pop(0)  # the command of delay_cycles periods ago
-        self.ctrl_from = self.ctrl_to
-        self.ctrl_to = target - self.sensors.zero_offsets
-        for i in range(1, self.substeps + 1):
-            setpoint = self.ctrl_from + (self.ctrl_to - self.ctrl_from) * (i / self.substeps)
-            self._physics_step(setpoint)
-
-    def _physics_step(self, setpoint: Array) -> None:
-        self.data.ctrl[:] = setpoint
-        # The robot's gravity feed-forward, from its own model at its measured motor angles.
-        measured = self.data.qpos[self.ix.motor_qpos] + self.sensors.zero_offsets
-        self.data.qfrc_applied[:] = 0.0
-        self.data.qfrc_applied[self.ix.motor_dof] = self.robot_model.torque(measured)
-        if self.cfg.softening:
-            # The linear spring is MuJoCo's; the softening near zero torque is added here.
-            delta = self.data.qpos[self.ix.link_qpos]
         if self.cfg.fixture:
             self.clamp()
             for _ in range(steps // 2):
                 self._physics_step(theta0)
-            lost = self.stiffness * delta * (1.0 - self._softness(delta))
-            self.data.qfrc_applied[self.ix.link_dof] += lost
-        mujoco.mj_step(self.model, self.data)
+        self.data.time = 0.0
+        mujoco.mj_forward(self.model, self.data)
+        self._reported = self.sensors.joint_positions(self.theta)
 
     def clamp(self) -> None:
         """Clamp the tool where it is: the fixture placed at the tool body, the weld active."""
@@ -465,6 +465,40 @@ class TwinArm:
         self.data.mocap_pos[mocap] = self.data.xpos[tool]
         self.data.mocap_quat[mocap] = self.data.xquat[tool]
         self.data.eq_active[weld] = 1
+
+    # -- the position loop ----------------------------------------------------------------------
+    def command(self, q: Array) -> None:
+        """A joint command from the controller (in its reported joint frame)."""
+        self.queue.append(np.asarray(q, dtype=float).copy())
+
+    def advance(self) -> None:
+        """One control period: the delayed command, interpolated, tracked by the servo."""
+        target = self.queue.pop(0)  # the command of delay_cycles periods ago
+        self.ctrl_from = self.ctrl_to
+        self.ctrl_to = target - self.sensors.zero_offsets
+        n = self.substeps
+        if n not in self._fractions:
+            self._fractions[n] = (np.arange(1, n + 1) / n)[:, None]
+        # Every substep's set-point at once: the same arithmetic, element by element, as
+        # ctrl_from + (ctrl_to - ctrl_from) * (i / n) for i = 1 ... n.
+        setpoints = self.ctrl_from + (self.ctrl_to - self.ctrl_from) * self._fractions[n]
+        for setpoint in setpoints:
+            self._physics_step(setpoint)
+
+    def _physics_step(self, setpoint: Array) -> None:
+        d = self.data
+        d.ctrl[:] = setpoint
+        # The robot's gravity feed-forward, from its own model at its measured motor angles.
+        measured = d.qpos[self._motor_q] + self.sensors.zero_offsets
+        applied = d.qfrc_applied
+        applied[:] = 0.0
+        applied[self._motor_v] = self.robot_model.torque(measured)
+        if self.cfg.softening:
+            # The linear spring is MuJoCo's; the softening near zero torque is added here.
+            delta = d.qpos[self._link_q]
+            lost = self.stiffness * delta * (1.0 - self._softness(delta))
+            applied[self._link_v] += lost
+        mujoco.mj_step(self.model, d)
 
     # -- what the robot reports -----------------------------------------------------------------
     def _derivatives(self, q: Array) -> tuple[Array, Array]:
