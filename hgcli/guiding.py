@@ -15,7 +15,7 @@ from hgcli import loop, session, toolguard
 from hgcli.config import GuideConfig, ToolConfig
 from hgcli.core import controller, pathstats
 from hgcli.plugin_api import PluginContext, RobotState
-from hgcli.recording import read_recording
+from hgcli.recording import CHUNK_ROWS, TRUE_TCP_COLUMNS, RecordingReader
 from hgcli.runlock import RunLock
 from hgcli.sinks import RecordingSink
 
@@ -210,7 +210,11 @@ REPORTED_LABEL = "as the robot reports it"
 
 
 def summarize_run(
-    recording_path: Path, outcome: loop.RunOutcome, rate_hz: float, params: controller.ControlParams
+    recording_path: Path,
+    outcome: loop.RunOutcome,
+    rate_hz: float,
+    params: controller.ControlParams,
+    chunk_rows: int = CHUNK_ROWS,
 ) -> dict[str, Any]:
     """The run's summary from its recording (``summary.json``, printed by
     :func:`hgcli.cli.guide.format_summary`).
@@ -219,28 +223,38 @@ def summarize_run(
     reports it (``max_cross_deviation_mm``, ``max_rotation_deg``) and, when the recording has a
     simulator's truth, on the true TCP (``true_max_cross_deviation_mm``,
     ``true_max_rotation_deg``; None without truth), along the same main axis.
+
+    It streams over the recording, ``chunk_rows`` rows at a time (:class:`RecordingReader`,
+    :class:`pathstats.PathAccumulator`, :class:`pathstats.MotionAccumulator`), and keeps about
+    90 bytes a row (before: the whole file, read as text, about 6.8 kB a row at its peak); the
+    numbers are those of :func:`pathstats.summarize` and :func:`pathstats.motion_stats` over
+    the whole recording.
     """
-    rec = read_recording(recording_path)
-    ps = pathstats.summarize(rec.time, rec.tcp_position, rec.tcp_quaternion)
-    p_true, q_true = rec.true_tcp_position, rec.true_tcp_quaternion
-    true_ps = (
-        None
-        if p_true is None or q_true is None
-        else pathstats.summarize(rec.time, p_true, q_true, main_axis=ps.main_axis)
-    )
-    ms = pathstats.motion_stats(
-        rec.time,
-        rec.q_commanded,
-        rec.block("", ["vx", "vy", "vz", "wx", "wy", "wz"]),
-        rec["axis"],
-        rec["rotation"],
-        rec["sigma_min"],
-        params.ik.q_min,
-        params.ik.q_max,
-        params.ik.qdot_max,
-    )
+    reported, true = pathstats.PathAccumulator(), pathstats.PathAccumulator()
+    motion = pathstats.MotionAccumulator(params.ik.q_min, params.ik.q_max, params.ik.qdot_max)
+    compute_parts: list[np.ndarray] = []
+    with RecordingReader(recording_path) as reader:
+        joint_names = reader.joint_names
+        cols = _SummaryColumns(reader, len(joint_names))
+        has_truth = cols.true_pose is not None  # every row holds the true TCP pose
+        for chunk in reader.chunks(chunk_rows):
+            t = chunk[:, cols.t]
+            reported.update(t, chunk[:, cols.tcp_p], chunk[:, cols.tcp_q])
+            motion.update(
+                t, chunk[:, cols.q_cmd], chunk[:, cols.twist], chunk[:, cols.axis],
+                chunk[:, cols.rotation], chunk[:, cols.sigma],
+            )
+            compute_parts.append(chunk[:, cols.compute].copy())  # not a view of the chunk
+            if has_truth:
+                pose = chunk[:, cols.true_pose]
+                has_truth = bool(np.all(np.isfinite(pose)))
+                true.update(t, pose[:, :3], pose[:, 3:])
+    ps = reported.result()
+    has_truth = has_truth and reported.rows > 0
+    true_ps = true.result(main_axis=ps.main_axis) if has_truth else None
+    ms = motion.result()
     near = ms.min_sigma < params.ik.sigma_threshold
-    compute = rec["tick_compute"] if len(rec) else np.zeros(1)
+    compute = np.concatenate(compute_parts) if reported.rows else np.zeros(1)
     axes = "xyz"
 
     def cross_mm(summary: pathstats.PathSummary) -> dict[str, float]:
@@ -279,7 +293,25 @@ def summarize_run(
         "peak_angular_acceleration": ms.peak_angular_acceleration,
         "peak_joint_speed_ratio": ms.peak_joint_speed_ratio,
         "closest_joint_limit_deg": float(np.degrees(ms.closest_limit)),
-        "closest_joint_limit_joint": rec.joint_names[ms.closest_limit_joint],
+        "closest_joint_limit_joint": joint_names[ms.closest_limit_joint],
         "min_sigma": ms.min_sigma,
         "singularity": "near (damped)" if near else "clear",
     }
+
+
+class _SummaryColumns:
+    """The positions of the columns the summary reads (a missing one: RecordingError)."""
+
+    def __init__(self, reader: RecordingReader, n_joints: int) -> None:
+        joints = [str(i) for i in range(1, n_joints + 1)]
+        (self.t,) = reader.index(["t"])
+        (self.compute,) = reader.index(["tick_compute"])
+        self.tcp_p = reader.index([f"tcp_{c}" for c in ("x", "y", "z")])
+        self.tcp_q = reader.index([f"tcp_{c}" for c in ("qw", "qx", "qy", "qz")])
+        self.q_cmd = reader.index([f"q_cmd_{j}" for j in joints])
+        self.twist = reader.index(["vx", "vy", "vz", "wx", "wy", "wz"])
+        (self.axis,) = reader.index(["axis"])
+        (self.rotation,) = reader.index(["rotation"])
+        (self.sigma,) = reader.index(["sigma_min"])
+        has_truth = all(c in reader.columns for c in TRUE_TCP_COLUMNS)
+        self.true_pose = reader.index(TRUE_TCP_COLUMNS) if has_truth else None

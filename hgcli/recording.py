@@ -18,6 +18,7 @@ disk) is cut back to the last whole block, so no row is written twice and no lin
 from __future__ import annotations
 
 import contextlib
+import itertools
 import json
 import logging
 import os
@@ -237,10 +238,7 @@ class Recording:
     @property
     def joint_names(self) -> tuple[str, ...]:
         """The arm's joint names from the header (numbers for recordings without them)."""
-        names = self.meta.get("joints")
-        if isinstance(names, list) and len(names) == self.n_joints:
-            return tuple(str(n) for n in names)
-        return tuple(str(i) for i in range(1, self.n_joints + 1))
+        return _joint_names(self.meta, self.columns)
 
     @property
     def q_measured(self) -> NDArray[np.float64]:
@@ -302,47 +300,157 @@ class Recording:
         return self.data.shape[0]
 
 
+def _joint_names(meta: dict[str, Any], columns: tuple[str, ...]) -> tuple[str, ...]:
+    """The arm's joint names from the header (numbers for recordings without them)."""
+    n_joints = sum(1 for c in columns if c.startswith("q_meas_"))
+    names = meta.get("joints")
+    if isinstance(names, list) and len(names) == n_joints:
+        return tuple(str(n) for n in names)
+    return tuple(str(i) for i in range(1, n_joints + 1))
+
+
+#: Rows the streaming reader parses at a time: about 1.3 kB of text and 0.5 kB of floats a
+#: row of a 7-joint arm, so a few MB whatever the length of the run.
+CHUNK_ROWS = 1024
+
+
+class RecordingReader:
+    """A recording opened for reading in chunks of rows, in bounded memory.
+
+    The header (``meta``, ``columns``) is read and checked when it is opened; :meth:`chunks`
+    then yields the rows, ``rows`` at a time, as float arrays (rows x columns). The rows are
+    those :func:`read_recording` returns, with the same checks: a truncated last row is dropped
+    with a warning, a corrupt row raises :class:`RecordingError` when its chunk is reached.
+    Use it as a context manager (``with RecordingReader(path) as reader:``).
+
+    Raises:
+        RecordingError: missing or foreign file, unknown version, no column header.
+    """
+
+    def __init__(self, path: Path) -> None:
+        self.path = Path(path)
+        try:
+            if not stat.S_ISREG(os.stat(path).st_mode):  # a FIFO would block, a device stream
+                raise RecordingError(f"{path}: not a regular file, expected a recording")
+            self._fh = open(path, encoding="utf-8")  # noqa: SIM115 (closed by close())
+        except FileNotFoundError as err:
+            raise RecordingError(f"{path}: no such recording") from err
+        except OSError as err:
+            raise RecordingError(f"{path}: cannot read recording: {err}") from err
+        try:
+            self.meta, self.columns = self._header()
+        except BaseException:
+            self._fh.close()
+            raise
+
+    def _readline(self) -> str:
+        try:
+            return self._fh.readline()
+        except (OSError, UnicodeDecodeError) as err:
+            raise RecordingError(f"{self.path}: cannot read recording: {err}") from err
+
+    def _header(self) -> tuple[dict[str, Any], tuple[str, ...]]:
+        path = self.path
+        first = self._readline().removesuffix("\n")
+        if not first.startswith(MAGIC):
+            raise RecordingError(f"{path}: not an hgcli recording (first line {first[:40]!r})")
+        head = first[len(MAGIC) :].strip()
+        version_text, _, meta_text = head.partition(" ")
+        if version_text != f"v{VERSION}":
+            raise RecordingError(
+                f"{path}: recording format {version_text!r}; this hg reads v{VERSION}"
+            )
+        try:
+            meta = json.loads(meta_text) if meta_text else {}
+        except json.JSONDecodeError as err:
+            raise RecordingError(f"{path}: corrupt recording metadata: {err}") from err
+        header = self._readline().removesuffix("\n")
+        if not header:
+            raise RecordingError(f"{path}: recording has no column header")
+        return meta, tuple(header.split(","))
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """As :attr:`Recording.joint_names`."""
+        return _joint_names(self.meta, self.columns)
+
+    def index(self, names: list[str] | tuple[str, ...]) -> list[int]:
+        """The positions of the columns ``names``.
+
+        Raises:
+            RecordingError: a column is missing (as :meth:`Recording.__getitem__`).
+        """
+        for name in names:
+            if name not in self.columns:
+                raise RecordingError(f"{self.path}: no column {name!r}")
+        return [self.columns.index(n) for n in names]
+
+    def _lines(self, rows: int) -> list[str]:
+        try:
+            return list(itertools.islice(self._fh, rows))
+        except (OSError, UnicodeDecodeError) as err:
+            raise RecordingError(f"{self.path}: cannot read recording: {err}") from err
+
+    def chunks(self, rows: int = CHUNK_ROWS) -> Iterator[NDArray[np.float64]]:
+        """The rows of the recording, at most ``rows`` at a time (rows x columns, float64)."""
+        width = len(self.columns)
+        rows = max(1, rows)
+        pending = self._lines(1)
+        while pending:
+            batch = pending + self._lines(rows - 1)
+            pending = self._lines(1)  # one line ahead: is the batch's last line the file's?
+            if not pending:
+                last = batch[-1]
+                if not last.endswith("\n") or len(last[:-1].split(",")) != width:
+                    warnings.warn(
+                        f"{self.path}: truncated recording, last row dropped", stacklevel=2
+                    )
+                    batch.pop()
+            data = self._parse([line for line in batch if line != "\n"])
+            del batch
+            if data is not None:
+                yield data
+
+    def _parse(self, lines: list[str]) -> NDArray[np.float64] | None:
+        if not lines:
+            return None
+        try:
+            with warnings.catch_warnings():
+                # a chunk of comment lines only is no data here, not a warning
+                warnings.filterwarnings("ignore", "loadtxt: input contained no data")
+                data = np.loadtxt(lines, delimiter=",", ndmin=2)
+        except ValueError as err:
+            raise RecordingError(f"{self.path}: corrupt recording row: {err}") from err
+        if data.shape[0] == 0:
+            return None
+        if data.shape[1] != len(self.columns):
+            raise RecordingError(
+                f"{self.path}: rows have {data.shape[1]} values, expected {len(self.columns)}"
+            )
+        return data
+
+    def close(self) -> None:
+        self._fh.close()
+
+    def __enter__(self) -> RecordingReader:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
 def read_recording(path: Path) -> Recording:
     """Read a recording; a truncated last row is dropped with a warning.
+
+    The rows are parsed in chunks (:class:`RecordingReader`): the peak memory is about twice
+    the array returned (0.5 kB a row of a 7-joint arm), not the file's text several times over.
 
     Raises:
         RecordingError: missing or foreign file, unknown version, no complete row header.
     """
-    try:
-        if not stat.S_ISREG(os.stat(path).st_mode):  # a FIFO would block, a device stream
-            raise RecordingError(f"{path}: not a regular file, expected a recording")
-        text = Path(path).read_text(encoding="utf-8")
-    except FileNotFoundError as err:
-        raise RecordingError(f"{path}: no such recording") from err
-    except (OSError, UnicodeDecodeError) as err:
-        raise RecordingError(f"{path}: cannot read recording: {err}") from err
-    lines = text.split("\n")
-    if not lines[0].startswith(MAGIC):
-        raise RecordingError(f"{path}: not an hgcli recording (first line {lines[0][:40]!r})")
-    head = lines[0][len(MAGIC) :].strip()
-    version_text, _, meta_text = head.partition(" ")
-    if version_text != f"v{VERSION}":
-        raise RecordingError(f"{path}: recording format {version_text!r}; this hg reads v{VERSION}")
-    try:
-        meta = json.loads(meta_text) if meta_text else {}
-    except json.JSONDecodeError as err:
-        raise RecordingError(f"{path}: corrupt recording metadata: {err}") from err
-    if len(lines) < 2 or not lines[1]:
-        raise RecordingError(f"{path}: recording has no column header")
-    columns = tuple(lines[1].split(","))
-    body = lines[2:]
-    complete = text.endswith("\n")
-    if body and body[-1] == "":
-        body = body[:-1]
-    if body and (not complete or len(body[-1].split(",")) != len(columns)):
-        warnings.warn(f"{path}: truncated recording, last row dropped", stacklevel=2)
-        body = body[:-1]
-    if not body:
-        return Recording(Path(path), meta, np.zeros((0, len(columns))), columns)
-    try:
-        data = np.loadtxt(io.StringIO("\n".join(body)), delimiter=",", ndmin=2)
-    except ValueError as err:
-        raise RecordingError(f"{path}: corrupt recording row: {err}") from err
-    if data.shape[1] != len(columns):
-        raise RecordingError(f"{path}: rows have {data.shape[1]} values, expected {len(columns)}")
-    return Recording(Path(path), meta, data, columns)
+    with RecordingReader(path) as reader:
+        parts = list(reader.chunks())
+    width = len(reader.columns)
+    data = np.concatenate(parts) if parts else np.zeros((0, width))
+    del parts
+    return Recording(Path(path), reader.meta, data, reader.columns)
