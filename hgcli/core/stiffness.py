@@ -88,7 +88,7 @@ def identify(steps: Sequence[FixtureStep], length_scale: float = 1.0) -> Stiffne
     # Each column in units of its own size, so the condition number says what is determined.
     scale = np.linalg.norm(A, axis=0)
     if not np.all(scale > 0.0):
-        idle = [i + 1 for i in np.flatnonzero(~(scale > 0.0))]
+        idle = [int(i) + 1 for i in np.flatnonzero(~(scale > 0.0))]
         raise ValueError(f"the steps do not excite joint(s) {idle}")
     As = A / scale
     c_scaled, _, rank, sv = np.linalg.lstsq(As, b, rcond=None)
@@ -96,7 +96,7 @@ def identify(steps: Sequence[FixtureStep], length_scale: float = 1.0) -> Stiffne
         raise ValueError(f"the steps determine {rank} of {n} compliances")
     c = c_scaled / scale
     if not np.all(c > 0.0):
-        bad = [i + 1 for i in np.flatnonzero(~(c > 0.0))]
+        bad = [int(i) + 1 for i in np.flatnonzero(~(c > 0.0))]
         raise ValueError(
             f"joint(s) {bad} come out with a non-positive compliance: the tool is not held "
             "rigidly, or the readings are not at rest"

@@ -1,0 +1,105 @@
+"""Joint stiffness from motor steps with the tool clamped: eq. (S1)-(S2) of hgcli.core.stiffness,
+and the procedure on the faithful twin's fixture (hgcli.calibration.stiffness)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from hgcli import api
+from hgcli.calibration import stiffness as procedure
+from hgcli.config import load_tool
+from hgcli.core import stiffness
+from hgcli.session import make_kinematics
+
+
+def test_two_springs_in_series_by_hand() -> None:
+    # One clamped direction, two joints moving it alike (J = [1 1]), K = (1, 2): stepping the
+    # first motor by 1 moves the links along the null space (1, -1) by a = K1 / (K1 + K2) = 1/3;
+    # both springs then carry the same torque, K (dq - dtheta) = (-2/3, -2/3).
+    J, K = np.array([[1.0, 1.0]]), np.array([1.0, 2.0])
+    d_q, d_tau = stiffness.clamped_response(J, K, np.array([1.0, 0.0]))
+    np.testing.assert_allclose(d_q, [1 / 3, -1 / 3], atol=1e-12)
+    np.testing.assert_allclose(d_tau, [-2 / 3, -2 / 3], atol=1e-12)
+    # Eq. (S2): J diag(d_tau) c = -J d_theta, i.e. -2/3 c1 - 2/3 c2 = -1: c1 + c2 = 3/2. ✓
+    A, b = stiffness.equations(stiffness.FixtureStep(J, np.array([1.0, 0.0]), d_tau))
+    np.testing.assert_allclose(A @ (1.0 / K), b, atol=1e-12)
+
+
+def _arm_steps(K: np.ndarray, rng: np.random.Generator, n: int = 7) -> list[stiffness.FixtureStep]:
+    J = rng.normal(size=(6, n)) * np.array([0.5, 0.5, 0.5, 1.0, 1.0, 1.0])[:, None]
+    steps = []
+    for i in range(n):
+        d_theta = np.zeros(n)
+        d_theta[i] = 2e-3
+        _, d_tau = stiffness.clamped_response(J, K, d_theta)
+        steps.append(stiffness.FixtureStep(J, d_theta, d_tau))
+    return steps
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    st.lists(st.floats(3e3, 3e4), min_size=7, max_size=7),
+    st.integers(0, 2**31 - 1),
+    st.floats(0.1, 10.0),
+)
+def test_the_fit_recovers_any_stiffness_and_scales_with_it(
+    values: list[float], seed: int, scale: float
+) -> None:
+    K = np.array(values)
+    steps = _arm_steps(K, np.random.default_rng(seed))
+    fit = stiffness.identify(steps, length_scale=0.8)
+    np.testing.assert_allclose(fit.stiffness, K, rtol=1e-7)
+    scaled = stiffness.identify(_arm_steps(scale * K, np.random.default_rng(seed)), 0.8)
+    np.testing.assert_allclose(scaled.stiffness, scale * K, rtol=1e-7)
+
+
+def test_steps_that_miss_a_joint_are_refused() -> None:
+    K = np.full(7, 1e4)
+    steps = _arm_steps(K, np.random.default_rng(1))
+    lazy = [stiffness.FixtureStep(s.J, s.d_theta, s.d_tau * np.r_[np.ones(6), 0.0]) for s in steps]
+    with pytest.raises(ValueError, match=r"joint\(s\) \[7\]"):
+        stiffness.identify(lazy)
+
+
+def _measure(
+    fixture: bool, twin: dict | None = None
+) -> tuple[procedure.StiffnessResult, np.ndarray]:
+    tool = load_tool("default")
+    ctx = api.PluginContext(tool=tool, period=0.001, seed=0)
+    robot = api.load_robot(
+        "sim", {"profile": "realistic", "twin": {"fixture": fixture, **(twin or {})}}, ctx
+    )
+    source = api.load_wrench_source("ft", {}, ctx)
+    # The shipped timing for the fit (A6 and A7, short levers, need the settling); the refusal
+    # of an unclamped tool comes at the first joint either way.
+    timing = (
+        procedure.StiffnessSettings()
+        if fixture
+        else procedure.StiffnessSettings(ramp_s=0.15, settle_s=0.3, average_s=0.2)
+    )
+    with robot, source:
+        result = procedure.measure(
+            robot, source, make_kinematics(tool), np.full(7, 1e4), 0.001, timing
+        )
+        return result, robot.true_stiffness
+
+
+@pytest.mark.slow
+def test_the_twins_clamped_joints_are_identified() -> None:
+    # Linear transmissions (no softening): the fit is the physics' stiffness; measured within
+    # 1.4 % on seed 0, asserted within 3 %. The shipped nominal (1e4) is off by up to 30 %.
+    result, true = _measure(True, {"softening": 0.0})
+    error = np.abs(result.fit.stiffness / true - 1.0)
+    assert error.max() < 0.03, error
+    assert np.abs(1e4 / true - 1.0).max() > 0.1  # what the identification replaces
+
+
+@pytest.mark.slow
+def test_an_unclamped_tool_stops_at_the_first_step() -> None:
+    # Negative control of the fixture: without it the arm follows the motor, the joint is not
+    # wound, and the procedure refuses before stepping a second joint.
+    with pytest.raises(procedure.NotClampedError, match="not held in a fixture"):
+        _measure(False)
