@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
 import json
 import logging
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -14,6 +16,7 @@ import numpy as np
 from hgcli import loop, session, toolguard
 from hgcli.config import GuideConfig, ToolConfig
 from hgcli.core import controller, pathstats
+from hgcli.errors import RecordingError
 from hgcli.plugin_api import PluginContext, RobotState
 from hgcli.recording import CHUNK_ROWS, TRUE_TCP_COLUMNS, RecordingReader
 from hgcli.runlock import RunLock
@@ -141,8 +144,10 @@ def _run_guide(req: GuideRequest) -> dict[str, Any]:
         # how closing left each peer (a driver may wind its session down in _close)
         status["ended_cleanly"] = {"robot": robot.ended_cleanly, "wrench": source.ended_cleanly}
     finally:
-        for s in sinks:
-            s.close()
+        unwritten = _close_sinks(sinks)  # a full disk at the last flush: the run fails with it
+    if unwritten:
+        outcome.ok = False
+        outcome.reason = "; ".join([outcome.reason, *unwritten])
     summary = summarize_run(recording_path, outcome, req.guide.rate_hz, params)
     summary["robot_model"] = model.name
     summary["status"] = status
@@ -157,10 +162,50 @@ def _run_guide(req: GuideRequest) -> dict[str, Any]:
         summary["waypoints"] = teach.names
     if rerun_sink is not None:
         summary["rerun"] = rerun_sink.summary()
-    (req.out / "summary.json").write_text(
-        json.dumps(summary, indent=2, default=str) + "\n", encoding="utf-8"
-    )
+    unwritten_summary = _write_summary(req.out / "summary.json", summary)
+    if unwritten_summary is not None:  # printed, and the run fails: exit 1, not a traceback
+        summary["ok"] = False
+        summary["reason"] = f"{summary['reason']}; {unwritten_summary}"
     return summary
+
+
+def _close_sinks(sinks: list[loop.Sink]) -> list[str]:
+    """Close every sink; returns why closing failed to write (a full disk at the last flush),
+    one line each. The files keep what was written before (``RecordingWriter``)."""
+    errors = []
+    for s in sinks:
+        try:
+            s.close()
+        except RecordingError as err:
+            log.error("recording: %s", err)
+            errors.append(f"recording: {err}")
+        except OSError as err:
+            log.error("closing %s: %s", type(s).__name__, err)
+            errors.append(_cannot_write(err))
+    return errors
+
+
+def _cannot_write(err: OSError) -> str:
+    where = f"{err.filename}: " if err.filename else ""
+    return f"{where}cannot write: {err.strerror or err}"
+
+
+def _write_summary(path: Path, summary: dict[str, Any]) -> str | None:
+    """Write ``summary.json`` whole or not at all: into a temporary file, renamed over ``path``.
+
+    Returns None, or why it could not be written (``OSError``, a full disk), as one line; a
+    partly written temporary file is removed, so no torn ``summary.json`` is left.
+    """
+    tmp = path.with_name(path.name + ".tmp")
+    try:
+        tmp.write_text(json.dumps(summary, indent=2, default=str) + "\n", encoding="utf-8")
+        os.replace(tmp, path)
+    except OSError as err:
+        log.error("%s: %s", path, err)
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        return f"{path}: cannot write: {err.strerror or err}"
+    return None
 
 
 def _teach_and_rerun(

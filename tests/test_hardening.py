@@ -272,6 +272,7 @@ def test_hg_guide_into_a_folder_another_run_holds_is_one_line(capsys, tmp_path) 
 # --- the recording survives a signal and a full disk --------------------------------------
 
 import errno  # noqa: E402
+import json  # noqa: E402
 import signal  # noqa: E402
 
 from hgcli import recording  # noqa: E402
@@ -527,3 +528,51 @@ def test_a_full_disk_while_teaching_keeps_the_file_whole(kinematics, tmp_path, m
     with pytest.raises(RecordingError, match="waypoints .*No space left on device"):
         teach(kinematics, path, 3)
     assert list(load_nominal(path).waypoint_names) == ["wp1", "wp2"]
+
+
+# --- the end-of-run files on a full disk ----------------------------------------------------
+
+
+def _guide_on_a_full_disk(capsys, run) -> tuple[int, list[str], str]:  # noqa: ANN001
+    code = main(["guide", "--out", str(run), "--duration", "0.05", "--rerun", "off"])
+    out, err = capsys.readouterr()
+    return code, [line for line in out.splitlines() if line.startswith("ended: ")], err
+
+
+def test_summary_json_on_a_full_disk_is_one_line_and_keeps_the_recording(
+    capsys, tmp_path, monkeypatch
+) -> None:
+    from pathlib import Path
+
+    write_text = Path.write_text
+
+    def full(path, text, *args, **kwargs):  # noqa: ANN001, ANN002, ANN003, ANN202
+        if not path.name.startswith("summary.json"):
+            return write_text(path, text, *args, **kwargs)
+        write_text(path, text[: len(text) // 3], *args, **kwargs)  # torn part-way
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
+
+    monkeypatch.setattr(Path, "write_text", full)
+    run = tmp_path / "run"
+    code, ended, err = _guide_on_a_full_disk(capsys, run)
+    assert code == 1 and "Traceback" not in err, err
+    assert ended == [
+        f"ended: duration 0.05 s reached; {run / 'summary.json'}: cannot write: "
+        "No space left on device"
+    ]
+    assert not (run / "summary.json").exists() and not (run / "summary.json.tmp").exists()
+    assert len(read_recording(run / "recording.csv")) >= 40  # whole, as written
+
+
+def test_a_full_disk_at_the_last_flush_ends_the_run_with_the_reason(
+    capsys, tmp_path, monkeypatch
+) -> None:
+    monkeypatch.setattr(recording, "_write", full_disk_after(0))  # the header only fits
+    run = tmp_path / "run"
+    code, ended, err = _guide_on_a_full_disk(capsys, run)
+    assert code == 1 and "Traceback" not in err, err
+    assert len(ended) == 1 and ended[0].startswith("ended: duration 0.05 s reached; recording: ")
+    assert ended[0].endswith("cannot write: No space left on device")
+    summary = json.loads((run / "summary.json").read_text(encoding="utf-8"))
+    assert summary["ok"] is False and summary["reason"] == ended[0].removeprefix("ended: ")
+    assert len(read_recording(run / "recording.csv")) == 0  # cut back to the header, whole
