@@ -146,6 +146,8 @@ def test_paper_scenario_netft_as_precise_as_ft(tmp_path: Path) -> None:
     assert 245.0 <= net[1] <= 255.0
     w = nf_summary["status"]["wrench"]
     assert w["dropped"] == w["stale"] == w["missed_ticks"] == 0
+    # a real push is far from the implausible-jump bounds (20 N, 2 N·m; measured 1.2 N, 0.09)
+    assert w["largest_jump"]["force_N"] < 2.5 and w["largest_jump"]["torque_Nm"] < 0.2
 
 
 def test_guide_command_netft_sim_fault_as_a_wrench_option(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]

@@ -17,7 +17,12 @@ import pytest
 from hg_netft.calibration import Scale, UnknownUnitError, netftapi2_xml
 from hg_netft.codec import Command, Record, Status, encode_record
 from hg_netft.http import SensorHttpError
-from hg_netft.source import NetFTSource, NoSensorError, StreamStoppedError
+from hg_netft.source import (
+    ImplausibleWrenchError,
+    NetFTSource,
+    NoSensorError,
+    StreamStoppedError,
+)
 from hg_netft.stream import SensorRestartedError, SensorStatusError
 from hg_netft_sim.sim import SimSensorConfig, SimulatedSensor
 from hg_netft_sim.source import SimulatedNetFTSource
@@ -481,3 +486,53 @@ def test_latency_is_measured(ctx, robot, kinematics) -> None:  # type: ignore[no
         lat = src.status()["latency_us"]
     assert lat["samples"] == 50
     assert 0 <= lat["median_us"] <= lat["p99_us"] <= lat["max_us"]
+
+
+# -- a reading no hand or tool can make -----------------------------------------------------------
+
+def test_a_forged_jump_from_the_sensors_address_ends_the_run(ctx, robot, kinematics) -> None:  # type: ignore[no-untyped-def]
+    # from record 21 on, records from the sensor's address carry 30 N more along y
+    with embedded(ctx, robot, {"faults": {"forge_after": 20}}) as src:
+        samples, err = read_until_error(src, robot, kinematics)
+    assert isinstance(err, ImplausibleWrenchError)
+    assert one_line(err).startswith("implausible reading: the force changed by 30.0 N "
+                                    "(max_force_jump 20 N) from record 20 to 21")
+    assert "the sensor's network must be trusted" in str(err)
+    assert len(samples) == 19 and all(s.fresh for s in samples)  # records 2-20; 1 was at start
+    assert max(abs(s.wrench.force[1] - samples[0].wrench.force[1]) for s in samples) < 1e-6
+
+
+def test_a_forged_moment_jump_ends_the_run(ctx, robot, kinematics) -> None:  # type: ignore[no-untyped-def]
+    forged = {"forge_after": 5, "forge_wrench": [0.0, 0.0, 0.0, 0.0, 0.0, 3.0]}
+    with embedded(ctx, robot, {"faults": forged}) as src:
+        _, err = read_until_error(src, robot, kinematics)
+    assert "moment changed by 3.00 N·m (max_torque_jump 2 N·m) from record 5 to 6" in str(err)
+
+
+def test_the_negative_control_a_forged_jump_under_the_bound_steers(ctx, robot, kinematics) -> None:  # type: ignore[no-untyped-def]
+    # Within the bound (the check cannot see it), the forged force is what the loop gets:
+    # why the sensor's network must be trusted (docs/safety.md).
+    with embedded(ctx, robot, {"faults": {"forge_after": 20}}, max_force_jump=31.0) as src:
+        samples = reads(src, robot, kinematics, 40)
+        assert src.status()["largest_jump"]["force_N"] == pytest.approx(30.0, abs=1e-6)
+    assert samples[-1].wrench.force[1] - samples[0].wrench.force[1] == pytest.approx(30.0)
+
+
+def test_the_forged_jump_holds_the_robot(ctx, robot, kinematics, guide_config) -> None:  # type: ignore[no-untyped-def]
+    params = session.control_params(guide_config, ctx.tool, read_limits())
+    sink = Collect()
+    with embedded(ctx, robot, {"faults": {"forge_after": 40}}) as src:
+        out = loop.run(robot, src, kinematics, loop.ControlLaw(kinematics, params), [sink],
+                       lambda s: "done" if s.time >= 0.2 else None)
+    assert not out.ok and out.reason.startswith("wrench source: implausible reading: ")
+    assert len(robot.holds) == 1 and len(sink.ticks) >= 30
+    fy = [t.sample.wrench.force[1] for t in sink.ticks]
+    assert max(fy) - min(fy) < 1e-6  # no tick ran on a forged record
+    np.testing.assert_array_equal(robot.holds[0], robot.commands[-2])
+
+
+def test_the_jump_bounds_are_hard(ctx) -> None:  # type: ignore[no-untyped-def]
+    for field, value in (("max_force_jump", 301.0), ("max_torque_jump", 51.0),
+                         ("max_force_jump", 0.0)):
+        with pytest.raises(ConfigError, match=field):
+            NetFTSource.from_options({field: value}, ctx)

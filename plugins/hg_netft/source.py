@@ -12,8 +12,12 @@ with back-off until the first record arrives or ``timeout`` passes; then a hardw
 if ``hardware_bias = true``. Each :meth:`read`
 drains the socket and uses the newest record; a tick without a new record reuses the last one
 (``fresh = False``) up to ``max_missed_ticks`` ticks in a row, and the next one raises
-:class:`StreamStoppedError`: the loop holds the robot and ends the run with the reason. Closing
-sends a stop request (0x0000).
+:class:`StreamStoppedError`: the loop holds the robot and ends the run with the reason. A new
+record whose force or moment differs from the last one used by more than ``max_force_jump`` or
+``max_torque_jump`` (a step no hand or tool makes between two records: a fault, an impact, or a
+record forged from the sensor's address, which RDT cannot tell apart) raises
+:class:`ImplausibleWrenchError` the same way, before it is used. Closing sends a stop request
+(0x0000).
 
 Frames: the sensor reports the wrench the tool exerts on it, in its own measurement frame,
 moment about that frame's origin, which is what hgcli's wrench sources deliver. The tool
@@ -52,6 +56,29 @@ from hgcli.api import (
 )
 
 log = logging.getLogger(__name__)
+
+
+#: The largest change of the wrench from one record used to the next that a hand or a tool
+#: can make (``max_force_jump``, ``max_torque_jump``): a fast hand changes its force by a few
+#: thousand N/s, a few N in a millisecond; 20 N between two records at the 1 kHz control rate
+#: is 20 kN/s. A larger step is a fault (a loose cable, a sensor fault, an impact) or a record
+#: that is not the sensor's (a forged one from its address): the robot holds (docs/netft.md).
+DEFAULT_FORCE_JUMP_N = 20.0
+DEFAULT_TORQUE_JUMP_NM = 2.0
+#: What the options may be set to at most: beyond, the check would never trip on a person
+#: (the watchdog's ``max_hand_force`` and ``max_hand_torque`` bounds).
+MAX_FORCE_JUMP_N = 300.0
+MAX_TORQUE_JUMP_NM = 50.0
+
+
+class ImplausibleWrenchError(WrenchSourceError):
+    """Two consecutive records differ by more than a hand or a tool can change the wrench."""
+
+
+def wrench_jump(previous: Wrench, current: Wrench) -> tuple[float, float]:
+    """The change from ``previous`` to ``current``: |Δf| [N] and |Δτ| [N·m]."""
+    return (float(np.linalg.norm(current.force - previous.force)),
+            float(np.linalg.norm(current.torque - previous.torque)))
 
 
 class ScaleOverride(Strict):
@@ -97,6 +124,13 @@ class NetFTConfig(Strict):
     warning_bits: int = Field(Status.MONITOR_CONDITION, ge=0, lt=1 << 31,
                               description="status bits that are warnings only (bit 31 aside)")
     scale: ScaleOverride | None = Field(None, description="skip HTTP: counts per unit, units")
+    max_force_jump: float = Field(
+        DEFAULT_FORCE_JUMP_N, gt=0.0, le=MAX_FORCE_JUMP_N,
+        description="a new record whose force differs from the last one used by more than "
+                    "this is implausible: the robot holds and the run ends [N]")
+    max_torque_jump: float = Field(
+        DEFAULT_TORQUE_JUMP_NM, gt=0.0, le=MAX_TORQUE_JUMP_NM,
+        description="the same for the moment [N·m]")
 
 
 class NoSensorError(WrenchSourceError):
@@ -159,6 +193,7 @@ class NetFTSource(WrenchSource):
         self._missed = 0
         self.missed_ticks = 0
         self.max_missed_in_row = 0
+        self.largest_jump = (0.0, 0.0)  # of the force [N] and moment [N·m], record to record
 
     # -- life cycle ---------------------------------------------------------------------------
     def bind(self, robot: RobotDriver) -> None:
@@ -262,10 +297,33 @@ class NetFTSource(WrenchSource):
             return WrenchSample(self._wrench(self._last), self._last_time, fresh=False)
         self._missed = 0
         record, arrival_ns = got
+        wrench = self._wrench(record)
+        self._check_jump(record, wrench)
         self._last, self._last_time = record, state.time
-        sample = WrenchSample(self._wrench(record), state.time)
+        sample = WrenchSample(wrench, state.time)
         self.latency.add(time.time_ns() - arrival_ns)
         return sample
+
+    def _check_jump(self, record: Record, wrench: Wrench) -> None:
+        """Compare ``wrench`` (of the new ``record``) with the last record's.
+
+        Raises:
+            ImplausibleWrenchError: the force changed by more than ``max_force_jump`` or the
+                moment by more than ``max_torque_jump``.
+        """
+        assert self._last is not None
+        force, torque = wrench_jump(self._wrench(self._last), wrench)
+        self.largest_jump = (max(self.largest_jump[0], force), max(self.largest_jump[1], torque))
+        if force <= self.cfg.max_force_jump and torque <= self.cfg.max_torque_jump:
+            return
+        what = (f"force changed by {force:.1f} N (max_force_jump {self.cfg.max_force_jump:g} N)"
+                if force > self.cfg.max_force_jump else
+                f"moment changed by {torque:.2f} N·m (max_torque_jump "
+                f"{self.cfg.max_torque_jump:g} N·m)")
+        raise ImplausibleWrenchError(
+            f"implausible reading: the {what} from record {self._last.rdt_sequence} to "
+            f"{record.rdt_sequence}: a sensor fault, an impact, or a record that is not the "
+            "sensor's (RDT is not authenticated: the sensor's network must be trusted)")
 
     def _wrench(self, record: Record) -> Wrench:
         assert self.scale is not None
@@ -400,6 +458,7 @@ class NetFTSource(WrenchSource):
             "foreign": self._sock.foreign if self._sock is not None else 0,
             "missed_ticks": self.missed_ticks,
             "max_missed_in_row": self.max_missed_in_row,
+            "largest_jump": {"force_N": self.largest_jump[0], "torque_Nm": self.largest_jump[1]},
             "latency_us": self.latency.summary(),
             "kernel_timestamps": bool(self._sock and self._sock.kernel_timestamps),
         }

@@ -40,6 +40,13 @@ class SimFaults(Strict):
     restart_rdt_after: int | None = Field(
         None, ge=1, description="records after which rdt_sequence starts again at 1 while the "
                                 "stream goes on (what a late copy of a start request does)")
+    forge_after: int | None = Field(
+        None, ge=0, description="records after which every record carries forge_wrench on top "
+                                "of the reading: records forged from the sensor's address, "
+                                "which RDT cannot tell from the sensor's")
+    forge_wrench: list[float] = Field(
+        [0.0, 30.0, 0.0, 0.0, 0.0, 0.0], min_length=6, max_length=6,
+        description="what the forged records add to the reading, sensor frame [N, N·m]")
 
 
 class DatagramFaults:

@@ -306,6 +306,8 @@ class SimulatedSensor:
             self._samples += self.config.internal_rate_hz / self.rate_hz
             self._ft = int(self._samples) % SEQUENCE_MODULUS
             sample = self._reading
+            if faults.forge_after is not None and n > faults.forge_after:
+                sample = sample + np.asarray(faults.forge_wrench, dtype=float)
             if self._noisy:
                 sample = sample + self._noise.normal(0.0, 1.0, 6) * self._sigma
             raw = (self._raw_counts(sample) - self._bias_counts).tolist()
