@@ -9,10 +9,14 @@ file atomically.
 
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
+import gc
 import json
 import logging
 import os
+import sys
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -23,10 +27,10 @@ from hgcli import session
 from hgcli.config import ToolConfig
 from hgcli.core import payload
 from hgcli.errors import ConfigError
-from hgcli.plugin_api import PluginContext
+from hgcli.plugin_api import PluginContext, RobotDriver
 
-from . import fit, poses, procedure, report, toolfile
-from .errors import CalibrationError, UnreachablePoseError
+from . import fit, planner, poses, procedure, report, toolfile
+from .errors import CalibrationError
 
 log = logging.getLogger(__name__)
 
@@ -74,6 +78,7 @@ class CalibrateRequest:
     progress: procedure.ProgressFn | None = None
     viz: Any = None
     joint_names: tuple[str, ...] = ()  # set from the robot's model when it is opened
+    plan_in_worker: bool | None = None  # None: when the robot sets its pace (sets_its_pace)
 
 
 @dataclass(frozen=True)
@@ -93,6 +98,14 @@ class CalibrationOutcome:
     report: dict[str, Any]
     text: str
     run_dir: Path
+
+
+def sets_its_pace(robot: RobotDriver) -> bool:
+    """Whether the robot's controller sets the pace (:meth:`RobotDriver.probe_period` is its
+    own: an FRI controller), so that its driver answers from a thread while the robot holds;
+    the poses are then planned in a worker process (:mod:`hgcli.calibration.planner`)."""
+    return getattr(type(robot).probe_period, "__func__", None) is not getattr(
+        RobotDriver.probe_period, "__func__", None)
 
 
 def model_for(req: CalibrateRequest) -> Literal["wrench", "joint", "bias"]:
@@ -120,16 +133,20 @@ def run_calibrate(req: CalibrateRequest) -> CalibrationOutcome:
     kinematics = session.make_kinematics(req.tool, robot.model_path)
     limits = session.joint_limits(robot)
     req.joint_names = robot.robot_model.joint_names
-    with robot, source:
+    separate = req.plan_in_worker if req.plan_in_worker is not None else sets_its_pace(robot)
+    with planner.PosePlanner(req.tool, robot.model_path, separate, kinematics) as plan, \
+            _frozen_heap(), robot, source:
         source.bind(robot)
         state = robot.read()
         q_start = state.q if state.q_commanded is None else state.q_commanded
         # The robot holds where it is while the poses are planned and checked (a second or
-        # so; RobotDriver.hold: a real robot's driver keeps it there until the next command).
+        # so; RobotDriver.hold: a real robot's driver keeps it there until the next command,
+        # from a thread: the plan runs in a worker process then, and the short switch
+        # interval keeps that thread answering meanwhile).
         robot.hold(q_start)
-        planned = poses.plan_poses(pose_set, kinematics, q_start, limits,
-                                   np.deg2rad(req.margin_deg), strict=req.pose_file is not None)
-        _check_planned(planned, kind, kinematics, req.limits)
+        with _switch_interval(PLANNING_SWITCH_INTERVAL_S):
+            planned = plan.plan(pose_set, q_start, limits, np.deg2rad(req.margin_deg),
+                                req.pose_file is not None, kind, req.limits)
         if req.viz is not None:
             req.viz.pose_set(np.array([p.q for p in planned]), [p.label for p in planned])
         measurements = procedure.measure(robot, source, kinematics, planned, limits, req.period,
@@ -151,6 +168,40 @@ def run_calibrate(req: CalibrateRequest) -> CalibrationOutcome:
             req.viz.residuals(res[:, :3], res[:, 3:])
         req.viz.report("```\n" + text + "\n```")
     return CalibrationOutcome(tool, destination, rep, text, req.out)
+
+
+#: The interpreter's switch interval while the robot holds and the poses are planned [s]: the
+#: driver's keep-alive thread (an FRI client answering every send period, 1 ms at the fastest)
+#: gets the interpreter at least this often from pure Python code. Measured on the loaded
+#: 2-core development machine: the longest gap while planning the default set was 35 ms with
+#: Python's default 5 ms, 6 ms with 0.5 ms.
+PLANNING_SWITCH_INTERVAL_S = 0.0005
+
+
+@contextlib.contextmanager
+def _switch_interval(seconds: float) -> Iterator[None]:
+    before = sys.getswitchinterval()
+    sys.setswitchinterval(min(before, seconds))
+    try:
+        yield
+    finally:
+        sys.setswitchinterval(before)
+
+
+@contextlib.contextmanager
+def _frozen_heap() -> Iterator[None]:
+    """Collect once before the robot is opened and freeze everything alive until it is closed.
+
+    A full collection walks every object of the process (about 10 ms with the kinematics
+    loaded); the control loop makes one before its first tick (:func:`hgcli.loop.run`), while
+    the robot holds. Done here, before the session is opened, that one finds the heap frozen
+    and takes microseconds, so it does not stall the thread that answers the controller."""
+    gc.collect()
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
 
 
 IDENTIFIED = {"wrench": "mass, com, force_bias, torque_bias", "joint": "mass, com",
@@ -204,23 +255,6 @@ def _write(req: CalibrateRequest, tool: ToolConfig, destination: Path, rep: dict
     (req.out / "report.json").write_text(json.dumps(rep, indent=2, default=str) + "\n",
                                          encoding="utf-8")
     (req.out / "report.txt").write_text(text + "\n", encoding="utf-8")
-
-
-def _check_planned(planned: list[poses.PlannedPose], kind: str, kinematics: Any,
-                   limits: fit.AcceptanceLimits) -> None:
-    """Judge the pose set before the robot moves."""
-    g = np.array([p.gravity_in_sensor for p in planned]).reshape(-1, 3)
-    if kind == "bias":
-        if not planned:
-            raise UnreachablePoseError("bias pose set", "no pose is reachable")
-        return
-    if kind == "joint":
-        snaps = [kinematics.compute(p.q) for p in planned]
-        fit.check_pose_set(g, limits, "joint",
-                           np.array([procedure.jacobian_at_sensor(s) for s in snaps]),
-                           np.array([s.R_base_sensor for s in snaps]))
-    else:
-        fit.check_pose_set(g, limits)
 
 
 def _fit(kind: str, measurements: list[procedure.PoseMeasurement],

@@ -15,6 +15,10 @@ if TYPE_CHECKING:
     from hgcli.calibration.run import CalibrateRequest
 
 
+#: The control rate of a robot that does not set its own [Hz].
+DEFAULT_RATE_HZ = 1000.0
+
+
 def register(app: typer.Typer) -> None:
     """Add `hg calibrate` to the app."""
     app.command(name="calibrate")(calibrate)
@@ -52,6 +56,10 @@ OPERATOR = typer.Option(
     None, "--operator",
     help="Simulated operator scenario (sim only; configs/scenarios/ name or file); default "
          "none: nobody touches the tool.")
+RATE = typer.Option(
+    None, "--rate", min=1.0,
+    help="Control rate [Hz]; default: the robot's own pace if it sets one (iiwa: the FRI "
+         "controller's send period), else 1000.")
 OUT = typer.Option(
     None, "--out", "-o",
     help="Run folder for report.json and report.txt; default runs/<date-time>-calibrate "
@@ -71,6 +79,7 @@ def calibrate(
     speed: float = SPEED,
     acceleration: float = ACCELERATION,
     margin: float = MARGIN,
+    rate: float = RATE,
     operator: str = OPERATOR,
     robot_config: Path = common.ROBOT_CONFIG,
     robot_option: list[str] = common.ROBOT_OPTION,
@@ -105,6 +114,10 @@ def calibrate(
     scenario = None
     if operator is not None and operator.lower() != "none":
         scenario = resolve("scenarios", operator)
+    robot_options = common.plugin_options(robot_config, robot_option, "--robot-option")
+    wrench_options = common.plugin_options(wrench_config, wrench_option, "--wrench-option")
+    if rate is None:  # a robot that sets its own pace (an FRI controller) sets the rate
+        rate = common.robot_rate(robot, robot_options) or DEFAULT_RATE_HZ
     run_dir = out if out is not None else _default_run_dir()
     viz_options = rerun_options.RerunOptions.from_cli(rerun, rerun_file, rerun_url)
     if viz_options.mode is rerun_options.RerunMode.AUTO and not rerun_options.display_available():
@@ -112,9 +125,7 @@ def calibrate(
     req = CalibrateRequest(
         robot=robot, wrench=wrench, tool=session.load_tool(tool), out=run_dir, output=output,
         pose_file=poses, bias_only=bias_only, model=model,  # type: ignore[arg-type]
-        robot_options=common.plugin_options(robot_config, robot_option, "--robot-option"),
-        wrench_options=common.plugin_options(wrench_config, wrench_option, "--wrench-option"),
-        seed=seed,
+        robot_options=robot_options, wrench_options=wrench_options, seed=seed, period=1.0 / rate,
         margin_deg=margin, scenario=scenario,
         motion=MotionSettings(speed_fraction=speed, max_acceleration=acceleration,
                               settle_s=settle, average_s=average),
