@@ -22,6 +22,7 @@ import itertools
 import json
 import logging
 import os
+import re
 import signal
 import stat
 import threading
@@ -395,6 +396,7 @@ class RecordingReader:
         """The rows of the recording, at most ``rows`` at a time (rows x columns, float64)."""
         width = len(self.columns)
         rows = max(1, rows)
+        parsed = 0  # lines given to the parser before this chunk (for the row numbers)
         pending = self._lines(1)
         while pending:
             batch = pending + self._lines(rows - 1)
@@ -406,12 +408,16 @@ class RecordingReader:
                         f"{self.path}: truncated recording, last row dropped", stacklevel=2
                     )
                     batch.pop()
-            data = self._parse([line for line in batch if line != "\n"])
+            lines = [line for line in batch if line != "\n"]
+            data = self._parse(lines, parsed)
+            parsed += len(lines)
             del batch
             if data is not None:
                 yield data
 
-    def _parse(self, lines: list[str]) -> NDArray[np.float64] | None:
+    def _parse(self, lines: list[str], before: int) -> NDArray[np.float64] | None:
+        """The rows of ``lines``; a parse error names its row as in the whole body (the
+        ``before`` lines parsed before these added to numpy's row number)."""
         if not lines:
             return None
         try:
@@ -420,7 +426,8 @@ class RecordingReader:
                 warnings.filterwarnings("ignore", "loadtxt: input contained no data")
                 data = np.loadtxt(lines, delimiter=",", ndmin=2)
         except ValueError as err:
-            raise RecordingError(f"{self.path}: corrupt recording row: {err}") from err
+            text = re.sub(r"\bat row (\d+)", lambda m: f"at row {int(m[1]) + before}", str(err))
+            raise RecordingError(f"{self.path}: corrupt recording row: {text}") from err
         if data.shape[0] == 0:
             return None
         if data.shape[1] != len(self.columns):

@@ -13,6 +13,7 @@ import pytest
 
 from hgcli import loop, session
 from hgcli.core import pathstats
+from hgcli.errors import RecordingError
 from hgcli.guiding import summarize_run
 from hgcli.recording import (
     COLUMNS,
@@ -200,3 +201,13 @@ def test_summary_memory_does_not_follow_the_recordings_text(tmp_path, params) ->
     finally:
         tracemalloc.stop()
     assert peak < 10e6, f"{peak / 1e6:.1f} MB"
+
+
+def test_a_corrupt_row_is_named_by_its_row_in_the_whole_recording(tmp_path) -> None:  # noqa: ANN001
+    path = _write(tmp_path / "recording.csv", _random_run(3000, seed=2), columns(7))
+    lines = path.read_text(encoding="utf-8").split("\n")
+    lines[2500] = "x," + lines[2500].split(",", 1)[1]  # the file's line 2501, body row 2499
+    path.write_text("\n".join(lines), encoding="utf-8")
+    # numpy counts the body's rows from 0 (the whole body in one parse said the same)
+    with pytest.raises(RecordingError, match=r"float64 at row 2498, column 1\.$"):
+        read_recording(path)
