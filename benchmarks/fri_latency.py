@@ -15,6 +15,11 @@ Reported:
 - the FRI client's own cost without the control step and without sockets (``read`` +
   ``command`` on a recorded datagram).
 
+- Python's garbage collections during the run: how many of each generation and how long they
+  took (``gc.callbacks``); ``--gc automatic`` runs the collector as Python does by default
+  (at allocations, wherever the loop is) instead of the driver's idle-time collection
+  (:func:`hg_iiwa.realtime.idle_collection`), for comparison.
+
 The controller measures only (``abort_on_quality = false``): it reports EXCELLENT whatever the
 client does and counts the commanding cycles its quality policy would have rated below GOOD,
 so that one run gives the whole distribution.
@@ -28,6 +33,7 @@ Usage (from the repository root):
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import os
 import signal
@@ -57,6 +63,28 @@ from hgcli import session
 from hgcli.api import PluginContext
 from hgcli.cli.common import default_guide_config
 from hgcli.guiding import GuideRequest, run_guide
+
+
+class GcPauses:
+    """A ``gc.callbacks`` entry: the duration of every collection, by generation."""
+
+    def __init__(self) -> None:
+        self.durations: dict[int, list[float]] = {0: [], 1: [], 2: []}
+        self._start = 0.0
+
+    def __call__(self, phase: str, info: dict[str, int]) -> None:
+        if phase == "start":
+            self._start = time.perf_counter()
+        else:
+            self.durations[info["generation"]].append(time.perf_counter() - self._start)
+
+    def summary(self) -> dict[str, Any]:
+        out = {}
+        for g, d in self.durations.items():
+            a = np.array(d or [0.0]) * 1e6
+            out[str(g)] = {"count": len(d), "median_us": float(np.median(a)),
+                           "max_us": float(a.max())}
+        return {"generations": out}
 
 
 def free_port() -> int:
@@ -140,6 +168,13 @@ def main(argv: list[str] | None = None) -> int:
                    help="the `sim` robot behind the mujoco backend")
     p.add_argument("--realtime-priority", type=int, default=None,
                    help="SCHED_FIFO priority of both processes (needs CAP_SYS_NICE)")
+    p.add_argument("--gc", choices=["idle", "automatic"], default="idle",
+                   help="idle: the driver collects garbage before it waits (as shipped); "
+                   "automatic: Python's collector at allocations")
+    p.add_argument("--max-hand-torque", type=float, default=None,
+                   help="[N m] the collision watchdog's torque bound (default the config's, "
+                   "20): on a loaded machine the late answers shake the joint-torque estimate "
+                   "past it and end the run")
     p.add_argument("--out", type=Path, default=None, help="run folder (default: temporary)")
     p.add_argument("--json", type=Path, default=None, help="write the numbers here")
     args = p.parse_args(argv)
@@ -169,14 +204,26 @@ def main(argv: list[str] | None = None) -> int:
                                "client_host": "127.0.0.1", "connect_timeout_s": 30.0}
     if args.realtime_priority is not None:
         options["realtime_priority"] = args.realtime_priority
+    guide_overrides: dict[str, Any] = {"rate_hz": rate}
+    if args.max_hand_torque is not None:
+        guide_overrides["watchdog"] = {"max_hand_torque": args.max_hand_torque}
     req = GuideRequest(
         robot="iiwa", wrench="joint-torque", tool=session.load_tool("default"),
-        guide=session.load_guide_config(default_guide_config("joint-torque"), {"rate_hz": rate}),
+        guide=session.load_guide_config(default_guide_config("joint-torque"), guide_overrides),
         out=out / "guide", duration=args.duration, robot_options=options)
     req.out.mkdir(exist_ok=True)
+    if args.gc == "automatic":
+        import contextlib
+
+        from hg_iiwa import realtime
+
+        realtime.idle_collection = contextlib.nullcontext  # type: ignore[assignment]
+    pauses = GcPauses()
+    gc.callbacks.append(pauses)
     try:
         summary = run_guide(req)
     finally:
+        gc.callbacks.remove(pauses)
         if sim.poll() is None:
             os.kill(sim.pid, signal.SIGINT)  # the simulator writes its statistics and ends
         log = sim.communicate(timeout=30)[0]
@@ -201,6 +248,8 @@ def main(argv: list[str] | None = None) -> int:
                                               "end_speeds_deg_s")},
             # up to the last answer: the silence after the client stopped is not counted
             **controller.get("at_last_answer", {})},
+        "gc": {"mode": args.gc, **pauses.summary()},
+        "load_average_1min": os.getloadavg()[0],
         "client_overhead_us": client_overhead_us(),
         "path_length_mm": summary["path_length_mm"],
     }
@@ -227,6 +276,10 @@ def main(argv: list[str] | None = None) -> int:
               f"{c['unanswered_commanding']}, speed at the end {c['end_speeds_deg_s']} deg/s; "
               f"round trip [us] p50 {rt['p50']:.0f} p99 {rt['p99']:.0f} "
               f"p99.9 {rt['p99.9']:.0f}")
+    g = result["gc"]
+    print(f"  garbage collections ({g['mode']}): " + "; ".join(
+        f"gen {k}: {v['count']} x, median {v['median_us']:.0f} us, max {v['max_us']:.0f} us"
+        for k, v in g["generations"].items()) + f"; load average {result['load_average_1min']:.2f}")
     o = result["client_overhead_us"]
     print(f"  FRI client alone (no socket, no control step) [us]: p50 {o['p50']:.1f}  "
           f"p99 {o['p99']:.1f}  p99.9 {o['p99.9']:.1f}")

@@ -20,6 +20,7 @@ from typing import NamedTuple, Protocol
 
 from .codec import Framing, FriDecodeError, decode_monitoring, sniff_framing
 from .messages import Monitoring
+from .realtime import collect_if_due
 from .session import ClientSession, Reaction
 from .transport import Datagram
 
@@ -117,7 +118,14 @@ class Receiver:
 
     def poll(self, timeout_s: float) -> Received | None:
         """The next valid message with an accepted counter within ``timeout_s`` [s], observed;
-        or None."""
+        or None.
+
+        Before it waits (``timeout_s`` > 0) it lets the garbage collector run if a collection
+        is due (:func:`hg_iiwa.realtime.collect_if_due`): the client has answered and has
+        nothing to do until the next datagram arrives.
+        """
+        if timeout_s > 0.0:
+            collect_if_due()
         deadline = time.perf_counter() + timeout_s
         while True:
             got = self.transport.receive(max(0.0, deadline - time.perf_counter()))
