@@ -293,3 +293,35 @@ def test_output_folder_is_made_but_an_impossible_one_refuses_before_moving(
                                               output=blocker / "t.toml"))
     assert rig.robot is None  # refused before the plugins were even made
     assert not (tmp_path / "second").exists()
+
+
+def test_a_second_calibration_into_the_same_folder_is_refused_before_moving(
+        rig: Rig, tmp_path: Path) -> None:
+    """The run lock (hgcli.runlock): while one calibration holds RUN, another is refused in one
+    line naming it, before its robot is made; the first one's files are untouched."""
+    from hgcli.runlock import LOCK_NAME, RunFolderBusyError, RunLock
+
+    first = calibration_run.run_calibrate(request(rig, tmp_path))
+    written = {p.name: p.read_bytes() for p in first.run_dir.iterdir()}
+    assert LOCK_NAME not in written  # released at the end
+    rig.robot = None
+    with RunLock(tmp_path / "run", "calibrate"), pytest.raises(
+            RunFolderBusyError, match=r"run: in use by another run \(pid=\d+ .*hg calibrate"):
+        calibration_run.run_calibrate(request(rig, tmp_path))
+    assert rig.robot is None  # refused before the plugins were made
+    assert {p.name: p.read_bytes() for p in first.run_dir.iterdir()} == written
+
+
+def test_a_refused_calibration_leaves_no_folder_made_for_its_lock(
+        rig: Rig, tmp_path: Path) -> None:
+    from hgcli.runlock import RunFolderBusyError, RunLock
+
+    with RunLock(tmp_path / "run", "calibrate"):  # negative control: the lock is held
+        with pytest.raises(RunFolderBusyError):
+            calibration_run.run_calibrate(request(rig, tmp_path))
+        assert (tmp_path / "run").exists()
+    (tmp_path / "run").rmdir()  # the test's RunLock made it
+    rig.sign = -1.0
+    with pytest.raises(CalibrationError):
+        calibration_run.run_calibrate(request(rig, tmp_path))
+    assert_nothing_written(tmp_path)

@@ -28,6 +28,7 @@ from hgcli.config import ToolConfig
 from hgcli.core import payload
 from hgcli.errors import ConfigError
 from hgcli.plugin_api import PluginContext, RobotDriver
+from hgcli.runlock import RunLock
 
 from . import fit, planner, poses, procedure, report, toolfile
 from .errors import CalibrationError
@@ -118,11 +119,27 @@ def model_for(req: CalibrateRequest) -> Literal["wrench", "joint", "bias"]:
 
 def run_calibrate(req: CalibrateRequest) -> CalibrationOutcome:
     """Calibrate; raises a :class:`~hgcli.calibration.errors.CalibrationError` (or another
-    :class:`~hgcli.errors.HgError`) with nothing written when anything is wrong."""
-    kind = model_for(req)
+    :class:`~hgcli.errors.HgError`) with nothing written when anything is wrong.
+
+    The run folder is held for the whole calibration (``hgcli.runlock``): a second calibration
+    into the same folder is refused, before anything moves, with one line naming the first
+    (:class:`~hgcli.runlock.RunFolderBusyError`). A folder made only for the lock is removed
+    again when nothing was written into it."""
     _check_writable(req.out)
     if req.output is not None:
         _check_writable(req.output.parent, req.output)
+    made = not req.out.exists()
+    try:
+        with RunLock(req.out, "calibrate"):
+            return _calibrate(req)
+    finally:
+        if made:
+            with contextlib.suppress(OSError):
+                req.out.rmdir()  # only when empty: a refused calibration leaves no folder
+
+
+def _calibrate(req: CalibrateRequest) -> CalibrationOutcome:
+    kind = model_for(req)
     pose_set = (poses.load_pose_file(req.pose_file) if req.pose_file is not None
                 else poses.bias_pose_file() if kind == "bias" else poses.default_pose_file())
     context = PluginContext(tool=req.tool, period=req.period, seed=req.seed,
@@ -237,21 +254,15 @@ def _check_writable(folder: Path, named: Path | None = None) -> None:
 
 def _write(req: CalibrateRequest, tool: ToolConfig, destination: Path, rep: dict[str, Any],
            text: str) -> None:
-    """The tool file (atomically), then the report; a run folder made here is removed again
-    if the tool file cannot be written."""
-    created_dir = not req.out.exists()
+    """The tool file (atomically), then the report (a run folder made for this calibration is
+    removed again by :func:`run_calibrate` if the tool file cannot be written)."""
     req.out.mkdir(parents=True, exist_ok=True)
     destination.parent.mkdir(parents=True, exist_ok=True)
     header = (f"Tool file written by `hg calibrate` on {rep['created'][:19]} UTC "
               f"({rep['model']} model, {len(rep['poses'])} poses, wrench source {req.wrench}).\n"
               f"Identified: {IDENTIFIED[rep['model']]}; see [calibration] and "
               f"{rep['report_file']}.")
-    try:
-        toolfile.write_tool_file(tool, destination, header)
-    except ConfigError:
-        if created_dir and not any(req.out.iterdir()):
-            req.out.rmdir()
-        raise
+    toolfile.write_tool_file(tool, destination, header)
     (req.out / "report.json").write_text(json.dumps(rep, indent=2, default=str) + "\n",
                                          encoding="utf-8")
     (req.out / "report.txt").write_text(text + "\n", encoding="utf-8")
