@@ -210,7 +210,8 @@ def main(argv: list[str] | None = None) -> int:
     req = GuideRequest(
         robot="iiwa", wrench="joint-torque", tool=session.load_tool("default"),
         guide=session.load_guide_config(default_guide_config("joint-torque"), guide_overrides),
-        out=out / "guide", duration=args.duration, robot_options=options)
+        out=out / "guide", duration=args.duration, robot_options=options,
+        tool_check=args.backend == "mujoco")  # the kinematic robot reports no tool weight
     req.out.mkdir(exist_ok=True)
     if args.gc == "automatic":
         import contextlib

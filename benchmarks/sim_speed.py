@@ -1,7 +1,9 @@
 """Simulation speed and memory: real-time factor of `hg guide --robot sim`, resident memory growth.
 
-1. The paper scenario headless, rerun off and rerun saving to a file: real-time factor =
-   simulated time / wall time.
+1. The paper scenario headless, on the ideal and the realistic profile with rerun off, and on
+   the realistic one with rerun saving to a file: real-time factor = simulated time / wall
+   time (the control tick included: what a sweep's run costs). ``--repeats`` runs of each,
+   alternated, the median reported, with the load average (the machines are shared).
 2. ``--minutes`` of simulated guiding back and forth at 1 kHz (the back-and-forth scenario),
    resident memory sampled every 10 s of simulated time: growth from the first minute to the end.
 
@@ -11,6 +13,7 @@ Run: ``.venv/bin/python benchmarks/sim_speed.py [--minutes 10]``.
 from __future__ import annotations
 
 import argparse
+import os
 import tempfile
 import time
 from pathlib import Path
@@ -43,6 +46,7 @@ def run(
     duration: float | None = None,
     rerun: bool = False,
     sinks: list | None = None,
+    profile: str | None = None,
 ) -> tuple[float, float]:  # type: ignore[type-arg]
     extra = list(sinks or [])
     if rerun:
@@ -62,6 +66,7 @@ def run(
         out=out,
         duration=duration,
         extra_sinks=extra,
+        robot_options={} if profile is None else {"profile": profile},
     )
     t0 = time.perf_counter()
     summary = run_guide(req)
@@ -71,21 +76,39 @@ def run(
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--minutes", type=float, default=10.0)
+    ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args(argv)
+    cases = [("ideal", False), ("realistic", False), ("realistic", True)]
     with tempfile.TemporaryDirectory() as tmp:
-        sim, wall = run(Path(tmp) / "a", "paper")
-        print(
-            f"- paper scenario, rerun off: {sim:.2f} s simulated in {wall:.2f} s wall: "
-            f"real-time factor **{sim / wall:.1f}**"
-        )
-        try:
-            sim, wall = run(Path(tmp) / "b", "paper", rerun=True)
+        results: dict[tuple[str, bool], list[tuple[float, float]]] = {c: [] for c in cases}
+        load = os.getloadavg()[0]
+        for r in range(args.repeats):
+            for profile, rerun in cases:
+                out = Path(tmp) / f"{profile}-{rerun}-{r}"
+                try:
+                    results[(profile, rerun)].append(
+                        run(out, "paper", rerun=rerun, profile=profile)
+                    )
+                except (ImportError, AttributeError, TypeError) as err:
+                    print(f"- paper scenario, {profile}, rerun: not measured ({err})")
+        for (profile, rerun), got in results.items():
+            if not got:
+                continue
+            factors = [sim / wall for sim, wall in got]
+            sim = got[0][0]
+            wall = float(np.median([w for _, w in got]))
+            what = "rerun saving to a file" if rerun else "rerun off"
             print(
-                f"- paper scenario, rerun saving to a file: {sim:.2f} s in {wall:.2f} s: "
-                f"real-time factor **{sim / wall:.1f}**"
+                f"- paper scenario, {profile} profile, {what}: {sim:.2f} s simulated in "
+                f"{wall:.2f} s wall (median of {len(got)}): real-time factor "
+                f"**{float(np.median(factors)):.1f}** (runs: "
+                f"{', '.join(f'{f:.1f}' for f in factors)})"
             )
-        except (ImportError, AttributeError, TypeError) as err:
-            print(f"- paper scenario with rerun: not measured ({err})")
+        print(
+            f"- load average (1 min) {load:.2f} at the start, {os.getloadavg()[0]:.2f} at the end"
+        )
+        if args.minutes <= 0:
+            return 0
         mem = MemorySink()
         sim, wall = run(
             Path(tmp) / "c", "back-and-forth", duration=60.0 * args.minutes, sinks=[mem]

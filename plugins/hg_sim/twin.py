@@ -392,11 +392,12 @@ class TwinArm:
         self.ft = FlangeSensorModel(cfg, period, rng)
         self.tcp_site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "tcp")
         self._fractions: dict[int, Array] = {}  # substep -> i / substeps, as a column
+        self._derivative_alpha = 1.0 - np.exp(-2.0 * np.pi * DERIVATIVE_CUTOFF_HZ * period)
 
     # -- state ---------------------------------------------------------------------------------
     @property
     def theta(self) -> Array:
-        return self.data.qpos[self.ix.motor_qpos].copy()
+        return self.data.qpos[self._motor_q].copy()
 
     @property
     def link(self) -> Array:
@@ -405,8 +406,8 @@ class TwinArm:
 
     def transmission_torque(self) -> Array:
         """What the torque sensors see: the elastic element's torque, load on the link side."""
-        delta = self.data.qpos[self.ix.link_qpos]
-        ddelta = self.data.qvel[self.ix.link_dof]
+        delta = self.data.qpos[self._link_q]
+        ddelta = self.data.qvel[self._link_v]
         return self.stiffness * delta * self._softness(delta) + (
             self.cfg.transmission_damping * ddelta)
 
@@ -506,7 +507,7 @@ class TwinArm:
         ``DERIVATIVE_CUTOFF_HZ`` (the encoder's quantization differentiated is noise)."""
         if not hasattr(self, "_q_prev"):
             self._q_prev, self._qd, self._qdd = q.copy(), np.zeros_like(q), np.zeros_like(q)
-        alpha = 1.0 - np.exp(-2.0 * np.pi * DERIVATIVE_CUTOFF_HZ * self.period)
+        alpha = self._derivative_alpha
         qd = self._qd + alpha * ((q - self._q_prev) / self.period - self._qd)
         self._qdd += alpha * ((qd - self._qd) / self.period - self._qdd)
         self._q_prev, self._qd = q.copy(), qd
