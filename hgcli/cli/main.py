@@ -15,7 +15,7 @@ app = typer.Typer(
     name="hg",
     help="Precise hand-guiding for collaborative robots: calibrate the tool, guide, evaluate.",
     no_args_is_help=True,
-    add_completion=False,
+    add_completion=True,  # --install-completion, --show-completion (docs: README)
     pretty_exceptions_enable=False,
     # help text is plain text: rich markup would eat the units ("[s]" is its strike-through)
     rich_markup_mode=None,
