@@ -5,12 +5,18 @@ rewrites one line: the active motion group, the commanded TCP speed, the hand fo
 distance moved, the largest deviation so far off the axis moved along most, the late ticks and
 the keys that do something. :meth:`StatusLine.note` prints a line above it (a recorded
 waypoint). The CLI switches it on only when stdout is a terminal.
+
+:class:`CalibrationStatusLine` is `hg calibrate`'s: the pose being visited of how many, the
+phase (moving, settling, measuring), the robot time done, and the residual of a fit to the
+poses measured so far.
 """
 
 from __future__ import annotations
 
+import re
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, TextIO
+from typing import TYPE_CHECKING, Any, TextIO
 
 import numpy as np
 
@@ -114,6 +120,131 @@ class StatusLine:
         self.stream.flush()
 
     def close(self) -> None:
+        if self._width:
+            self.stream.write("\n")
+            self.stream.flush()
+            self._width = 0
+
+
+# -- hg calibrate ----------------------------------------------------------------------------
+
+_PHASE = re.compile(r"^(?P<label>.*) \((?P<k>\d+)/(?P<n>\d+)\): (?P<phase>\w+)$")
+PHASES = {"moving": "moving", "settling": "settling", "sampling": "measuring"}
+
+
+@dataclass(frozen=True)
+class CalibrationStatus:
+    """One status line of `hg calibrate`. Robot time [s]; residual RMS [N, N·m] or None.
+
+    Attributes:
+        pose, poses: the pose being visited (1-based) and how many there are (0: planning).
+        label: the pose's name.
+        phase: planning, moving, settling, measuring or done.
+        done_s, total_s: robot time done and in all.
+        measured: poses measured so far.
+        residual: RMS residual of a fit to the poses measured so far: (force [N], torque [N·m])
+            for the wrench model, (joint torque [N·m],) for the joint model; None before
+            there are enough poses for a fit.
+    """
+
+    pose: int
+    poses: int
+    label: str
+    phase: str
+    done_s: float
+    total_s: float
+    measured: int
+    residual: tuple[float, ...] | None
+
+
+def format_calibration_status(s: CalibrationStatus) -> str:
+    """The line, units visible."""
+    if s.residual is None:
+        residual = "-"
+    elif len(s.residual) == 2:
+        residual = f"{s.residual[0]:.4f} N, {s.residual[1] * 1e3:.3f} mN·m"
+    else:
+        residual = f"{s.residual[0] * 1e3:.2f} mN·m"
+    where = f"pose {s.pose}/{s.poses} {s.phase:<9}" if s.poses else f"{s.phase:<19}"
+    return (f"{where}  robot time {s.done_s:5.1f}/{s.total_s:.1f} s  measured {s.measured}  "
+            f"residual so far {residual}  |  Ctrl-C: stop")
+
+
+def residual_so_far(measurements: Sequence[Any], model: str) -> tuple[float, ...] | None:
+    """RMS residual of the model fitted to the poses measured so far (no acceptance checks):
+    force [N] and torque [N·m] (wrench model), joint torque [N·m] (joint model); None with
+    fewer than 3 poses or a fit that cannot be made yet."""
+    from hgcli.calibration import fit
+    from hgcli.core import payload
+    from hgcli.core.compensation import STANDARD_GRAVITY
+
+    if len(measurements) < 3 or model == "bias":
+        return None
+    try:
+        if model == "joint":
+            tau = np.array([m.tau_mean for m in measurements])
+            sigma = fit.joint_sigma(measurements)
+            est = payload.identify_joint_model(
+                np.array([m.J_base_sensor for m in measurements]),
+                np.array([m.R_base_sensor for m in measurements]), tau, sigma, STANDARD_GRAVITY)
+            return (float(np.sqrt(np.mean(np.square(est.residuals)))),)
+        g = np.array([m.gravity_in_sensor for m in measurements])
+        w = np.array([m.wrench_mean for m in measurements])
+        sigma = fit.wrench_sigma(measurements)
+        r = np.asarray(payload.identify_wrench_model(g, w, sigma).residuals).reshape(-1, 6)
+        return (float(np.sqrt(np.mean(np.square(r[:, :3])))),
+                float(np.sqrt(np.mean(np.square(r[:, 3:])))))
+    except (ValueError, np.linalg.LinAlgError):
+        return None
+
+
+class CalibrationStatusLine:
+    """Rewrites one line on ``stream`` as `hg calibrate` goes: fed by the procedure's progress
+    reports (:data:`hgcli.calibration.procedure.ProgressFn`) and by every pose measured.
+
+    Args:
+        stream: a terminal (stdout).
+        model: ``wrench``, ``joint`` or ``bias`` (which fit the residual is of).
+        period_s: how often the line is rewritten within one phase [s of robot time].
+    """
+
+    def __init__(self, stream: TextIO, model: str, period_s: float = 0.1) -> None:
+        self.stream = stream
+        self.model = model
+        self.period_s = period_s
+        self._width = 0
+        self._shown: tuple[str, float] = ("", -np.inf)
+        self._measured = 0
+        self._residual: tuple[float, ...] | None = None
+
+    def progress(self, done: float, total: float, what: str) -> None:
+        m = _PHASE.match(what)
+        if m is not None:
+            pose, poses, label = int(m["k"]), int(m["n"]), m["label"]
+            phase = PHASES.get(m["phase"], m["phase"])
+        else:
+            pose, poses, label, phase = 0, 0, "", what
+        key = f"{pose}:{phase}"
+        if key == self._shown[0] and done - self._shown[1] < self.period_s:
+            return
+        self._shown = (key, done)
+        self._show(CalibrationStatus(pose, poses, label, phase, done, total, self._measured,
+                                     self._residual))
+
+    def measured(self, measurements: Sequence[Any]) -> None:
+        """Every pose measured so far (called after each)."""
+        self._measured = len(measurements)
+        self._residual = residual_so_far(measurements, self.model)
+
+    def _show(self, status: CalibrationStatus) -> None:
+        line = format_calibration_status(status)
+        pad = max(0, self._width - len(line))
+        self._width = len(line)
+        self.stream.write("\r" + line + " " * pad)
+        self.stream.flush()
+
+    def close(self) -> None:
+        """End the line (the report is printed below it)."""
         if self._width:
             self.stream.write("\n")
             self.stream.flush()

@@ -113,6 +113,10 @@ class PoseMeasurement:
         return self.R_base_sensor.T @ STANDARD_GRAVITY
 
 
+#: on_measured(measurements): every pose measured so far, called after each.
+MeasuredFn = Callable[[list[PoseMeasurement]], None]
+
+
 def jacobian_at_sensor(kin: KinematicsSnapshot) -> Array:
     """The Jacobian at the sensor origin from the TCP's: v_s = v_tcp + w x (p_s - p_tcp)."""
     J = kin.J_base_tcp.copy()
@@ -147,8 +151,10 @@ class PosePlayer:
 
     def __init__(self, poses: Sequence[PlannedPose], kinematics: Kinematics, limits: JointLimits,
                  period: float, settings: MotionSettings, progress: ProgressFn | None = None,
-                 observer: Observer | None = None) -> None:
+                 observer: Observer | None = None,
+                 on_measured: MeasuredFn | None = None) -> None:
         self.poses = list(poses)
+        self.on_measured = on_measured
         self.kinematics, self.limits, self.period = kinematics, limits, period
         self.settings = settings
         self.progress = progress or (lambda done, total, what: None)
@@ -217,6 +223,8 @@ class PosePlayer:
         self.measurements.append(self._average(self.poses[k], wrenches, taus, qs, n))
         if self.observer is not None:
             self.observer.sample(k, self.measurements[-1].q, self.measurements[-1].wrench_mean)
+        if self.on_measured is not None:
+            self.on_measured(self.measurements)
         if not self._script:
             self.progress(self.total, self.total, "done")
 
@@ -257,7 +265,8 @@ def measure(robot: RobotDriver, source: WrenchSource, kinematics: Kinematics,
             poses: Sequence[PlannedPose], limits: JointLimits, period: float,
             settings: MotionSettings, progress: ProgressFn | None = None,
             observer: Observer | None = None,
-            sinks: Sequence[loop.Sink] = ()) -> list[PoseMeasurement]:
+            sinks: Sequence[loop.Sink] = (),
+            on_measured: MeasuredFn | None = None) -> list[PoseMeasurement]:
     """Visit every pose and average the readings there, through the control loop.
 
     The robot and the source must be open.
@@ -272,12 +281,14 @@ def measure(robot: RobotDriver, source: WrenchSource, kinematics: Kinematics,
         progress: called every ``settings.progress_every`` ticks.
         observer: shown the robot every ``settings.progress_every`` ticks and every average.
         sinks: the loop's sinks (they receive every tick).
+        on_measured: called with the poses measured so far, after each.
 
     Raises:
         CalibrationAborted: the robot or the sensor failed; the robot holds its last command.
         KeyboardInterrupt: Ctrl-C or SIGTERM; the robot holds its last command.
     """
-    player = PosePlayer(poses, kinematics, limits, period, settings, progress, observer)
+    player = PosePlayer(poses, kinematics, limits, period, settings, progress, observer,
+                        on_measured)
     # No hand wrench to watch (the tool is what is being identified); a sensor silent for
     # longer than the stale timeout, or a robot clock that stops, holds the robot.
     watchdog = loop.Watchdog(stale_wrench_s=settings.stale_timeout_s,

@@ -56,6 +56,7 @@ class CalibrateRequest:
         margin_deg: required distance of every joint from its limits at every pose [deg].
         scenario: a simulated operator (sim only), e.g. to show a touched tool being refused.
         progress: told the planned robot time done, in all, and the phase.
+        on_measured: told every pose measured so far, after each (the status line).
         viz: the rerun view (``hgcli.viz.calibration.CalibrationViz``) or None; the caller
             opens and closes it.
     """
@@ -77,6 +78,7 @@ class CalibrateRequest:
     motion: procedure.MotionSettings = field(default_factory=procedure.MotionSettings)
     limits: fit.AcceptanceLimits = field(default_factory=fit.AcceptanceLimits)
     progress: procedure.ProgressFn | None = None
+    on_measured: procedure.MeasuredFn | None = None
     viz: Any = None
     joint_names: tuple[str, ...] = ()  # set from the robot's model when it is opened
     plan_in_worker: bool | None = None  # None: when the robot sets its pace (sets_its_pace)
@@ -167,7 +169,8 @@ def _calibrate(req: CalibrateRequest) -> CalibrationOutcome:
         if req.viz is not None:
             req.viz.pose_set(np.array([p.q for p in planned]), [p.label for p in planned])
         measurements = procedure.measure(robot, source, kinematics, planned, limits, req.period,
-                                         req.motion, req.progress, req.viz)
+                                         req.motion, req.progress, req.viz,
+                                         on_measured=req.on_measured)
         status = {"robot": robot.status(), "wrench": source.status()}
     tool, estimate = _fit(kind, measurements, req)
     rep = _report(req, kind, estimate, measurements, status)

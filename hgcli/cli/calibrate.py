@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import datetime as _dt
+import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import typer
 
+from hgcli import status as status_line
 from hgcli.cli import common
 from hgcli.viz import options as rerun_options
 
@@ -132,9 +134,16 @@ def calibrate(
         limits=AcceptanceLimits(),
     )
     viz = _open_viz(viz_options, req)
+    line = None
+    if status_line.enabled(sys.stdout):  # a terminal: the live line, ended before the report
+        from hgcli.calibration.run import model_for
+
+        line = status_line.CalibrationStatusLine(sys.stdout, model_for(req))
+        line.progress(0.0, 0.0, "planning poses")
     try:
-        with _ProgressBar() as bar:
-            req.progress = bar.update
+        with _ProgressBar(enabled=line is None) as bar:
+            req.progress = bar.update if line is None else line.progress
+            req.on_measured = None if line is None else line.measured
             req.viz = viz
             outcome = run_calibrate(req)
     except HgError as err:
@@ -142,6 +151,8 @@ def calibrate(
             viz.report(f"**refused**: {err}")
         raise
     finally:
+        if line is not None:
+            line.close()
         if viz is not None:
             viz.close()
     typer.echo(outcome.text)
@@ -170,11 +181,15 @@ def _default_run_dir() -> Path:
 
 
 class _ProgressBar:
-    """A rich progress bar on stderr, driven by the procedure's progress reports.
+    """A rich progress bar on stderr, driven by the procedure's progress reports, when stdout
+    is not a terminal (it has the status line then) but stderr is.
 
-    Shown only on a terminal, and cleared when done, so that the report (stdout) and an error
-    (one line on stderr) stand alone.
+    Cleared when done, so that the report (stdout) and an error (one line on stderr) stand
+    alone.
     """
+
+    def __init__(self, enabled: bool = True) -> None:
+        self.enabled = enabled
 
     def __enter__(self) -> _ProgressBar:
         from rich.console import Console
@@ -182,7 +197,7 @@ class _ProgressBar:
 
         console = Console(stderr=True)
         self._progress = None
-        if console.is_terminal:
+        if self.enabled and console.is_terminal:
             self._progress = Progress(
                 TextColumn("{task.description:<44}"), BarColumn(),
                 TextColumn("{task.completed:>6.1f}/{task.total:.1f} s robot time"),
