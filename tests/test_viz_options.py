@@ -89,3 +89,33 @@ def test_guide_has_the_rerun_options(capsys: pytest.CaptureFixture[str]) -> None
     out = capsys.readouterr().out
     for option in ("--rerun ", "--rerun-file", "--rerun-url"):
         assert option in out
+
+
+@pytest.mark.parametrize("command", ["guide", "calibrate"])
+def test_a_folder_as_rerun_file_is_one_line_before_anything_runs(tmp_path: Path,
+                                                                  command: str) -> None:
+    """Before: the run went through and rerun's writer waited for ever at exit. The timeout
+    turns a hang into a failure (the negative control: without the check the command hangs)."""
+    folder = tmp_path / "views"
+    folder.mkdir()
+    hg = str(Path(sys.executable).parent / "hg")
+    done = subprocess.run([hg, command, "--rerun", "save", "--rerun-file", str(folder),
+                           "--out", str(tmp_path / "run"), *(
+                               ["--duration", "0.2"] if command == "guide" else [])],
+                          capture_output=True, text=True, timeout=120, stdin=subprocess.DEVNULL)
+    lines = done.stderr.strip().splitlines()
+    assert done.returncode == 2 and len(lines) == 1, done.stderr
+    assert lines[0] == (f"hg: error: --rerun-file: {folder} is a folder; give a file, e.g. "
+                        f"{folder / 'rerun.rrd'}")
+    assert not (tmp_path / "run").exists() and list(folder.iterdir()) == []
+
+
+def test_a_fifo_as_rerun_file_is_refused(tmp_path: Path) -> None:
+    import os
+
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    with pytest.raises(ConfigError, match="not a regular file"):
+        RerunOptions.from_cli("save", fifo)
+    assert RerunOptions.from_cli("save", tmp_path / "x.rrd").file == tmp_path / "x.rrd"
+    assert RerunOptions.from_cli("off", fifo).mode is RerunMode.OFF  # off: never opened

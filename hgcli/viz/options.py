@@ -99,6 +99,8 @@ class RerunOptions:
             parse_url(url)
             if mode is RerunMode.AUTO:
                 mode = RerunMode.CONNECT
+        if file is not None and mode is not RerunMode.OFF:
+            check_file(Path(file))
         return cls(mode, None if file is None else Path(file), url)
 
     @property
@@ -119,6 +121,21 @@ class RerunOptions:
 
     def endpoint(self) -> Endpoint:
         return parse_url(self.url or DEFAULT_URL)
+
+
+def check_file(path: Path) -> None:
+    """Refuse, before anything runs, a ``--rerun-file`` that cannot be a ``.rrd`` file: a
+    folder (rerun's writer then waited for ever when the run closed), a FIFO or a device (it
+    would block).
+
+    Raises:
+        ConfigError: naming ``--rerun-file`` and what is wrong.
+    """
+    if path.is_dir():
+        raise ConfigError("--rerun-file", [f"{path} is a folder; give a file, e.g. "
+                                           f"{path / DEFAULT_FILE_NAME}"])
+    if path.exists() and not path.is_file():
+        raise ConfigError("--rerun-file", [f"{path} is not a regular file (a FIFO or a device)"])
 
 
 def display_available(env: Mapping[str, str] | None = None) -> bool:
