@@ -2,7 +2,8 @@
 
 Measures each stage on realistic inputs (the paper pose, a 12 N push along y) many times and
 prints median and tail latencies in microseconds, then the whole tick as the loop runs it
-(kinematics at the measured and at the commanded joints, then the control step).
+(kinematics at the measured and at the commanded joints, then the control step), for the numpy
+engine and the compiled one side by side in one run, and what the compiled tick is made of.
 
 Run: ``.venv/bin/python benchmarks/control_tick.py [--ticks 20000]``.
 """
@@ -12,6 +13,7 @@ from __future__ import annotations
 import argparse
 import time
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -48,6 +50,10 @@ def main(argv: list[str] | None = None) -> int:
     tool = session.load_tool("default")
     cfg = session.load_guide_config(ROOT / "configs" / "guide.toml")
     params = session.control_params(cfg, tool, read_limits())
+    if params.engine == "compiled":  # wait for its loading thread: nothing else runs meanwhile
+        from hgcli import compiled
+
+        compiled.kernels()
     kinematics = session.make_kinematics(tool)
     q = np.deg2rad([0.0, 30.0, 0.0, -90.0, 0.0, 60.0, 0.0])
     kin = kinematics.compute(q)
@@ -97,20 +103,81 @@ def main(argv: list[str] | None = None) -> int:
     for name, fn in stages.items():
         print(row(name, timed(fn, n)))
 
-    # The tick as the loop runs it: kinematics at the measured and commanded joints, step.
-    st = state
-    rng = np.random.default_rng(0)
-    times = np.empty(n)
-    for i in range(n):
-        qm = q + rng.normal(0, 1e-5, 7)
-        t0 = time.perf_counter_ns()
-        k = kinematics.compute(qm)
-        kc = kinematics.compute(st.q_cmd)
-        out = controller.step(st, raw, k, params, None, kc)
-        times[i] = time.perf_counter_ns() - t0
-        st = out.state
-    print(row("**whole tick** (2 x kinematics + step)", times / 1e3))
+    print()
+    engines(kinematics, params, raw, q, n)
     return 0
+
+
+def engines(kinematics, params, raw: Wrench, q: np.ndarray, n: int) -> None:
+    """The numpy and the compiled engine side by side, in alternating blocks of one run (so
+    that both see the same load), each tick as the loop runs it: kinematics at the measured
+    joints (``Kinematics.compute``, the loop's), then the control law's step (kinematics at
+    the command and the step: ``loop.ControlLaw.step``)."""
+    from hgcli import compiled, loop
+    from hgcli.plugin_api import RobotState, WrenchSample
+
+    laws = {
+        "numpy": loop.ControlLaw(kinematics, replace(params, engine="numpy")),
+        "compiled": loop.ControlLaw(kinematics, replace(params, engine="compiled")),
+    }
+    zeros = np.zeros(q.size)
+    sample = WrenchSample(raw, 0.0)
+    rng = np.random.default_rng(0)
+    tick_us: dict[str, list[float]] = {name: [] for name in laws}
+    step_us: dict[str, list[float]] = {name: [] for name in laws}
+    for law in laws.values():
+        law.start(RobotState(0.0, q.copy(), zeros, zeros, q_commanded=q.copy()),
+                  kinematics.compute(q), sample)  # fmt: skip
+    block = 500
+    for _ in range(max(1, n // block)):
+        for name, law in laws.items():
+            for _ in range(block):
+                qm = q + rng.normal(0, 1e-5, q.size)
+                state = RobotState(0.0, qm, zeros, zeros)
+                t0 = time.perf_counter_ns()
+                k = kinematics.compute(qm)
+                t1 = time.perf_counter_ns()
+                law.step(state, k, sample)
+                t2 = time.perf_counter_ns()
+                tick_us[name].append((t2 - t0) / 1e3)
+                step_us[name].append((t2 - t1) / 1e3)
+    print("| engine | part | median [us] | p99 [us] | p99.9 [us] | max [us] |")
+    print("|---|---|---|---|---|---|")
+    for name in laws:
+        print(row(f"{name} | control law (kinematics at the command + step)",
+                  np.array(step_us[name])))  # fmt: skip
+        print(row(f"{name} | **whole tick** (kinematics at the measured joints + control law)",
+                  np.array(tick_us[name])))  # fmt: skip
+    # what the compiled tick is made of
+    kernel = compiled.fused_step(replace(params, engine="compiled"))
+    st = laws["compiled"].state
+    kin = kinematics.compute(q)
+    T, J = kinematics.flange(q)
+    parts = {
+        "Kinematics.compute (Pinocchio + numpy, the loop's)": lambda: kinematics.compute(q),
+        "Kinematics.flange (Pinocchio: pose and Jacobian)": lambda: kinematics.flange(q),
+        "compiled snapshot from the flange (compiled.snapshot)": lambda: compiled.snapshot(
+            T, J, q, kinematics.T_flange_tcp, kinematics.T_flange_sensor
+        ),
+        "compiled step from the flange kinematics (step_flange)": lambda: kernel.step_flange(
+            st, raw, kin, params, T, J, kinematics.T_flange_tcp
+        ),
+    }
+    print()
+    print("| compiled tick, by part | median [us] | p99 [us] | p99.9 [us] | max [us] |")
+    print("|---|---|---|---|---|")
+    for name, fn in parts.items():
+        for _ in range(200):
+            fn()
+        print(row(name, timed(fn, n)))
+    ratio = np.median(tick_us["compiled"]) / np.median(tick_us["numpy"])
+    step_ratio = np.median(step_us["compiled"]) / np.median(step_us["numpy"])
+    print()
+    print(
+        f"- compiled / numpy, median whole tick: **{ratio:.2f}** "
+        f"({np.median(tick_us['compiled']):.1f} / {np.median(tick_us['numpy']):.1f} us); "
+        f"control law alone: **{step_ratio:.2f}**"
+    )
 
 
 if __name__ == "__main__":

@@ -304,6 +304,10 @@ class GuideConfig(Strict):
 
     rate_hz: float = Field(1000.0, gt=10.0, le=5000.0)
     mode: Literal["precision", "exclusive", "free"] = "precision"
+    engine: Literal["compiled", "numpy"] = Field(
+        "compiled",
+        description="what computes the control tick: the compiled step (numba) or numpy",
+    )
     hysteresis: float = Field(0.15, ge=0.0, le=2.0)
     switch_dwell_s: float = Field(
         0.05, ge=0.0, le=1.0, description="a rival axis or group must win this long [s]"

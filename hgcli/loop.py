@@ -69,7 +69,10 @@ class ControlLaw:
 
     Args:
         kinematics: the arm's kinematics with the tool's frames (the command's Jacobian).
-        params: the control parameters.
+        params: the control parameters; ``params.engine`` chooses the numpy step or the
+            compiled one (``hgcli.compiled``, loaded here if it is not yet: before the first
+            tick). :attr:`engine` says which runs (numpy where the compiled one does not cover
+            the parameters).
         feedback: ``measured`` (hold the measured TCP) or ``commanded`` (hold the command).
     """
 
@@ -80,12 +83,26 @@ class ControlLaw:
         self.params = params
         self.feedback = feedback
         self.state: controller.ControlState | None = None
+        self._fused = None
+        if params.engine == "compiled":
+            from hgcli import compiled
+
+            self._fused = compiled.fused_step(params)
+        self.engine = "numpy" if self._fused is None else "compiled"
 
     def start(self, state: RobotState, kin: KinematicsSnapshot, sample: WrenchSample) -> None:
         self.state = controller.initial_state(kin, state.q_commanded, self.params, sample.wrench)
 
     def step(self, state: RobotState, kin: KinematicsSnapshot, sample: WrenchSample) -> Command:
         assert self.state is not None, "start() first"
+        if self._fused is not None:  # the command's kinematics fused into the step
+            T_flange, J_flange = self.kinematics.flange(self.state.q_cmd)
+            result = self._fused.step_flange(
+                self.state, sample.wrench, kin, self.params, T_flange, J_flange,
+                self.kinematics.T_flange_tcp, self.feedback == "commanded",
+            )  # fmt: skip
+            self.state = result.state
+            return Command(result.q_command, result)
         kin_cmd = self.kinematics.compute(self.state.q_cmd)
         kin_fb = kin_cmd if self.feedback == "commanded" else None
         result = controller.step(self.state, sample.wrench, kin, self.params, kin_fb, kin_cmd)

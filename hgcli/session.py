@@ -43,10 +43,12 @@ def control_params(
     """The pure control law's parameters from the validated configs.
 
     The joint arrays take their length from ``limits`` (one entry per joint of the robot).
+    With ``engine = "compiled"`` this also starts loading the compiled step
+    (:func:`prepare_engine`).
     """
     lim = cfg.limits
     axes = cfg.axes
-    return controller.ControlParams(
+    params = controller.ControlParams(
         dt=1.0 / cfg.rate_hz,
         tool=tool_parameters(tool),
         grip_in_sensor=tool.grip_in_sensor(),
@@ -95,7 +97,25 @@ def control_params(
             if cfg.hold.deflection_feedforward
             else None
         ),
+        engine=cfg.engine,
     )
+    if params.engine == "compiled":
+        prepare_engine()
+    return params
+
+
+def prepare_engine() -> None:
+    """Start loading the compiled step (``hgcli.compiled``) on a thread of its own.
+
+    Called when the parameters are made, before any robot is opened: the kernels are compiled
+    at the first run on a machine (some seconds) and loaded from the disk cache after (numba's
+    import and set-up, about a second on a loaded 2-core machine), while the rest of the run is
+    assembled. The control law waits for them when it is made (``loop.ControlLaw``), before
+    its first tick, so no tick waits for the compiler.
+    """
+    from hgcli import compiled
+
+    compiled.load_in_background()
 
 
 def joint_stiffness(cfg: GuideConfig, limits: JointLimits) -> np.ndarray:

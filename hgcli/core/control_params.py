@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from enum import StrEnum
+from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -170,6 +171,9 @@ class ControlParams:
         groups: stage 3.
         hold: stage 5.
         feedforward: stage 7; ``None``: no deflection feed-forward.
+        engine: what computes the tick, not what it computes: ``numpy`` (the functions of
+            ``controller``, the specification) or ``compiled`` (the same law fused and
+            compiled, ``hgcli.core.fused`` and ``hgcli.compiled``).
     """
 
     dt: float
@@ -180,3 +184,4 @@ class ControlParams:
     groups: GroupParams = field(default_factory=GroupParams)
     hold: HoldParams = field(default_factory=HoldParams)
     feedforward: FeedforwardParams | None = None
+    engine: Literal["numpy", "compiled"] = "numpy"

@@ -1,0 +1,147 @@
+"""The compiled control step (``[engine] = "compiled"``): the one module that imports numba.
+
+:mod:`hgcli.core.fused` holds the kernels as plain Python over flat arrays; this module
+compiles them with numba (``nopython``, ``error_model="numpy"`` so that a division by zero is
+an inf as in numpy, no fast-math) and caches the machine code on disk, so that only the first
+run on a machine pays the compilation (some seconds) and later runs load it (a fraction of a
+second). The cache is ``$NUMBA_CACHE_DIR`` if set, else ``~/.cache/hgcli/numba`` (under
+``$XDG_CACHE_HOME`` if set): never the package's folder, which may be read-only.
+
+Nothing imports this module before a compiled engine is asked for: ``hg --help`` and the numpy
+engine never load numba.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import threading
+import types
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hgcli.core import fused
+from hgcli.core.control_params import ControlParams
+from hgcli.core.snapshot import KinematicsSnapshot
+
+log = logging.getLogger(__name__)
+
+CACHE_ENV = "NUMBA_CACHE_DIR"
+
+_lock = threading.Lock()
+_kernels: types.SimpleNamespace | None = None
+_loading = threading.Event()
+
+__all__ = ["CACHE_ENV", "cache_dir", "fused_step", "kernels", "load_in_background", "snapshot"]
+
+
+def cache_dir() -> Path:
+    """Where the compiled kernels are cached: ``$NUMBA_CACHE_DIR``, else the user's cache."""
+    if os.environ.get(CACHE_ENV):
+        return Path(os.environ[CACHE_ENV])
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "hgcli" / "numba"
+
+
+def _numba() -> Any:
+    """numba, imported with the cache directory set before its configuration is read."""
+    os.environ.setdefault(CACHE_ENV, str(cache_dir()))
+    import numba
+
+    if not numba.config.CACHE_DIR:  # numba was imported before, without the variable
+        numba.config.CACHE_DIR = os.environ[CACHE_ENV]
+    return numba
+
+
+def kernels() -> types.SimpleNamespace:
+    """The compiled kernels of :mod:`hgcli.core.fused` (compiled or loaded once a process).
+
+    Each function of ``fused.KERNELS`` is compiled for its signature, with its calls to the
+    others bound to their compiled versions: the functions are rebuilt over a copy of the
+    module's namespace, so the module itself keeps its plain Python functions.
+    """
+    global _kernels
+    with _lock:
+        if _kernels is None:
+            numba = _numba()
+            namespace = dict(vars(fused))
+            options = {"nogil": True, "error_model": "numpy"}
+            for name, signature in fused.KERNELS:
+                f = getattr(fused, name)
+                g = types.FunctionType(f.__code__, namespace, name, f.__defaults__)
+                g.__qualname__, g.__module__ = f.__qualname__, f.__module__
+                if name in fused.ENTRY_POINTS:  # compiled for its signature, cached on disk
+                    namespace[name] = numba.njit(signature, cache=True, **options)(g)
+                else:  # compiled into its callers (only when they are not in the cache)
+                    namespace[name] = numba.njit(**options)(g)
+            _kernels = types.SimpleNamespace(
+                **{name: namespace[name] for name in fused.ENTRY_POINTS}
+            )
+            _warm_up(_kernels)
+            log.debug("compiled control step ready (cache %s)", numba.config.CACHE_DIR)
+        return _kernels
+
+
+def load_in_background() -> None:
+    """Start :func:`kernels` on a daemon thread (a later call of it waits for that one)."""
+    if _kernels is None and not _loading.is_set():
+        _loading.set()
+        threading.Thread(target=_load_quietly, name="hgcli-compile", daemon=True).start()
+
+
+def _load_quietly() -> None:
+    try:
+        kernels()
+    except Exception:  # the caller's own kernels() call raises it again, on its thread
+        log.debug("loading the compiled step failed", exc_info=True)
+
+
+def _warm_up(k: types.SimpleNamespace, n: int = 7) -> None:
+    """One call of each entry point, so that the first real tick finds everything loaded."""
+    eye = np.eye(4)
+    J = np.zeros((6, n))
+    J[:, :6] = np.eye(6)
+    P = np.zeros(fused.params_size(n))
+    P[fused.P_N], P[fused.P_DT] = n, 1e-3
+    P[fused.P_B] = P[fused.P_BETA] = 1.0
+    P[fused.P_JOINTS + n : fused.P_JOINTS + 3 * n] = 1.0
+    S = np.zeros(fused.state_size(n))
+    S[fused.S_RREF : fused.S_RREF + 9] = np.eye(3).ravel()
+    out = np.empty(fused.unpack_sizes(n)[0])
+    K = np.empty(fused.K_J + 6 * n)
+    z3, R = np.zeros(3), np.eye(3)
+    k.snapshot_kernel(eye, J, eye, eye, K)
+    k.step_kernel(P, S, z3, z3, z3, R, z3, R, J, z3, R, J, out)
+    k.step_flange_kernel(P, S, z3, z3, z3, R, z3, R, J, eye, J, eye, out)
+
+
+def fused_step(params: ControlParams) -> fused.FusedStep | None:
+    """A compiled :func:`controller.step` for ``params``, or None where the kernels do not
+    cover them (``fused.compiles``: fewer than 6 joints); the caller then runs numpy."""
+    if not fused.compiles(params):
+        log.info("compiled engine: %d joints not covered, numpy step", params.ik.q_min.size)
+        return None
+    return fused.FusedStep(kernels())
+
+
+def snapshot(
+    T_base_flange: np.ndarray,
+    J_flange: np.ndarray,
+    q: np.ndarray,
+    T_flange_tcp: np.ndarray,
+    T_flange_sensor: np.ndarray,
+) -> KinematicsSnapshot:
+    """``Kinematics.compute``'s snapshot from the flange pose and Jacobian, compiled."""
+    n = J_flange.shape[1]
+    K = np.empty(fused.K_J + 6 * n)
+    kernels().snapshot_kernel(T_base_flange, J_flange, T_flange_tcp, T_flange_sensor, K)
+    return KinematicsSnapshot(
+        q=q,
+        p_base_tcp=K[fused.K_PTCP : fused.K_PTCP + 3],
+        R_base_tcp=K[fused.K_RTCP : fused.K_RTCP + 9].reshape(3, 3),
+        p_base_sensor=K[fused.K_PS : fused.K_PS + 3],
+        R_base_sensor=K[fused.K_RS : fused.K_RS + 9].reshape(3, 3),
+        J_base_tcp=K[fused.K_J :].reshape(6, n),
+    )
