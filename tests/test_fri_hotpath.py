@@ -1,5 +1,5 @@
-"""The FRI client's hot path: the direct command encoder, reused decoding objects, and the
-garbage collector at idle moments (hg_iiwa.codec, hg_iiwa.realtime)."""
+"""The FRI client's hot path: decoded messages that own their arrays, decoding from several
+threads, and the garbage collector at idle moments (hg_iiwa.codec, hg_iiwa.realtime)."""
 
 from __future__ import annotations
 
@@ -9,77 +9,15 @@ import threading
 import numpy as np
 import pytest
 from hg_iiwa import codec, realtime
-from hg_iiwa import fri_pb2 as pb
-from hg_iiwa.codec import Framing, decode_monitoring, encode_command, encode_monitoring
+from hg_iiwa.codec import Framing, decode_monitoring, encode_monitoring
 from hg_iiwa.messages import (
     ClientCommandMode,
-    Command,
     IpoData,
     Monitoring,
     OverlayType,
     Quality,
     SessionState,
 )
-from hypothesis import given, settings
-from hypothesis import strategies as st
-
-uint32 = st.integers(0, 2**32 - 1)
-joints = st.lists(st.floats(allow_nan=True, allow_infinity=True), min_size=7, max_size=7)
-
-
-def _reference(cmd: Command, framing: Framing) -> bytes:
-    """The command through the generated protobuf message (the oracle)."""
-    return codec._encode_command_pb(cmd, framing)
-
-
-@settings(max_examples=300, deadline=None)
-@given(
-    seq=uint32,
-    ref=uint32,
-    ident=uint32,
-    q=st.none() | joints,
-    tau=st.none() | joints,
-    has_data=st.booleans(),
-    framing=st.sampled_from(list(Framing)),
-)
-def test_the_direct_encoder_writes_the_bytes_protobuf_writes(
-    seq, ref, ident, q, tau, has_data, framing
-) -> None:
-    cmd = Command(
-        sequence=seq,
-        reflected_sequence=ref,
-        message_identifier=ident,
-        q=None if q is None else np.array(q),
-        tau=None if tau is None else tau,
-        has_command_data=has_data,
-    )
-    assert encode_command(cmd, framing) == _reference(cmd, framing)
-
-
-def test_the_encoder_comparison_can_fail() -> None:
-    """Negative control: the oracle tells a different command (one counter off, one joint
-    value off) from the encoded one."""
-    q = np.linspace(-1.0, 1.0, 7)
-    cmd = Command(sequence=7, reflected_sequence=300, q=q)
-    off_by_one = Command(sequence=8, reflected_sequence=300, q=q)
-    q2 = q.copy()
-    q2[3] += 1e-12
-    other_joint = Command(sequence=7, reflected_sequence=300, q=q2)
-    for framing in Framing:
-        assert encode_command(cmd, framing) != _reference(off_by_one, framing)
-        assert encode_command(cmd, framing) != _reference(other_joint, framing)
-
-
-def test_commands_the_direct_encoder_does_not_take_go_through_protobuf() -> None:
-    wrench = Command(sequence=1, reflected_sequence=1, q=np.zeros(7), wrench=np.ones(6))
-    io = Command(sequence=1, reflected_sequence=1, q=np.zeros(7), io=(("out", 1.0),))
-    for cmd in (wrench, io):
-        m = pb.FRICommandMessage()
-        m.ParseFromString(encode_command(cmd, Framing.RAW))
-        assert m.commandData.HasField("cartesianWrenchFeedForward") == (cmd.wrench is not None)
-        assert len(m.commandData.writeIORequest) == len(cmd.io)
-    with pytest.raises(ValueError, match="7 values"):
-        encode_command(Command(sequence=1, reflected_sequence=1, q=np.zeros(6)), Framing.RAW)
 
 
 def _monitoring(seq: int, with_torques: bool, ipo: bool) -> Monitoring:
@@ -96,31 +34,6 @@ def _monitoring(seq: int, with_torques: bool, ipo: bool) -> Monitoring:
         timestamp=(seq, 5),
         ipo=IpoData(q + 30.0, ClientCommandMode.POSITION, OverlayType.JOINT, 1.0) if ipo else None,
     )
-
-
-def test_a_reused_message_leaves_nothing_of_the_previous_datagram() -> None:
-    """A full message, then one without torques, ipo data or time stamp: the second decodes
-    with those absent, as a new message would decode it."""
-    full = encode_monitoring(_monitoring(1, True, True), Framing.RAW)
-    bare = encode_monitoring(
-        Monitoring(
-            sequence=2,
-            reflected_sequence=2,
-            session_state=SessionState.MONITORING_WAIT,
-            quality=Quality.GOOD,
-        ),
-        Framing.RAW,
-    )
-    decode_monitoring(full, Framing.RAW)
-    got = decode_monitoring(bare, Framing.RAW)
-    assert got.tau_measured is None and got.tau_external is None and got.ipo is None
-    assert got.q_measured is None and got.timestamp is None and got.sequence == 2
-    # Negative control: merging (parsing without clearing) into the same message would keep
-    # the first datagram's fields; the decoder does not do that.
-    m = pb.FRIMonitoringMessage()
-    m.ParseFromString(full)
-    m.MergeFromString(bare)
-    assert m.monitorData.HasField("measuredTorque")
 
 
 def test_decoded_arrays_are_the_message_values_and_independent() -> None:

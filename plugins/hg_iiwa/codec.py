@@ -216,64 +216,13 @@ def _enum(kind: type[IntEnum], parent: Any, field: str) -> Any:
     return _ENUMS[kind][getattr(parent, field)] if parent.HasField(field) else None
 
 
-#: The joint arrays of ``monitorData``, in the order of :class:`Monitoring`'s fields.
-_MONITOR_JOINTS = ("measuredJointPosition", "measuredTorque", "commandedJointPosition",
-                   "commandedTorque", "externalTorque")
-
-_pool: dict[type, list[Any]] = {}
-
-
-def _take(kind: type) -> Any:
-    """An object of ``kind`` (a message to parse into, a :class:`_JointField`) from a pool of
-    spares, or a new one; give it back with :func:`_give`. The pool is a plain list: its
-    ``pop`` and ``append`` are atomic, so two threads (the loop's and the keep-alive's) never
-    get the same object. Parsing into a message clears it first, and nothing decoded refers to
-    it (values are copied out)."""
-    try:
-        return _pool[kind].pop()
-    except (KeyError, IndexError):
-        return kind()
-
-
-def _give(obj: Any) -> None:
-    _pool.setdefault(type(obj), []).append(obj)
-
-
-def _monitor_joints(md: Any) -> list[Array | None]:
-    """The five joint arrays of ``monitorData`` (None where absent), copied out of the message
-    in one conversion: one list of all values, one finiteness test, one array whose rows are
-    handed out (each a view of its own 7 values)."""
-    present = [name for name in _MONITOR_JOINTS if md.HasField(name)]
-    if not present:
-        return [None] * len(_MONITOR_JOINTS)
-    values: list[float] = []
-    for name in present:
-        values += getattr(md, name).value[:]
-    # nan or inf somewhere (or finite values summing beyond 1e308), or a wrong length: the
-    # arrays one by one, in order, raise what the first wrong one has (as _joints does).
-    if len(values) != N_JOINTS * len(present) or not math.isfinite(sum(values)):
-        for name in present:
-            _joints(getattr(md, name).value, name)
-    rows = np.array(values).reshape(len(present), N_JOINTS)
-    found = dict(zip(present, rows, strict=True))
-    return [found.get(name) for name in _MONITOR_JOINTS]
-
-
 def decode_monitoring(datagram: bytes, framing: Framing) -> Monitoring:
     """A monitoring message from one datagram.
 
     Raises:
         FriDecodeError: the datagram is not a valid monitoring message.
     """
-    m = _take(pb.FRIMonitoringMessage)
-    try:
-        return _decode_monitoring(_parse(m, datagram, framing))
-    finally:
-        _give(m)
-
-
-def _decode_monitoring(m: Any) -> Monitoring:
-    """The typed message from a parsed ``FRIMonitoringMessage`` (values copied out of it)."""
+    m = _parse(pb.FRIMonitoringMessage(), datagram, framing)
     h = m.header
     if h.messageIdentifier != MONITORING_ID:
         raise FriDecodeError("identifier", f"messageIdentifier {h.messageIdentifier:#x}, "
@@ -298,8 +247,6 @@ def _decode_monitoring(m: Any) -> Monitoring:
         force = np.array(md.externalForce.element, dtype=float)
         if force.shape != (6,) or not np.all(np.isfinite(force)):
             raise FriDecodeError("malformed", f"externalForce = {force.tolist()}")
-    q_measured, tau_measured, q_commanded, tau_commanded, tau_external = _monitor_joints(md)
-    drive = _ENUMS[DriveState]
     return Monitoring(
         sequence=h.sequenceCounter,
         reflected_sequence=h.reflectedSequenceCounter,
@@ -310,20 +257,19 @@ def _decode_monitoring(m: Any) -> Monitoring:
         safety_state=_enum(SafetyState, ri, "safetyState"),
         operation_mode=_enum(OperationMode, ri, "operationMode"),
         control_mode=_enum(ControlMode, ri, "controlMode"),
-        drive_states=tuple([drive[s] for s in ri.driveState[:]]),
-        q_measured=q_measured,
-        tau_measured=tau_measured,
-        q_commanded=q_commanded,
-        tau_commanded=tau_commanded,
-        tau_external=tau_external,
+        drive_states=tuple(_ENUMS[DriveState][s] for s in ri.driveState),
+        q_measured=_optional_joints(md, "measuredJointPosition"),
+        tau_measured=_optional_joints(md, "measuredTorque"),
+        q_commanded=_optional_joints(md, "commandedJointPosition"),
+        tau_commanded=_optional_joints(md, "commandedTorque"),
+        tau_external=_optional_joints(md, "externalTorque"),
         external_force=force,
         timestamp=((md.timestamp.sec, md.timestamp.nanosec) if md.HasField("timestamp")
                    else None),
         ipo=ipo,
         message_identifier=h.messageIdentifier,
         io=tuple((v.name, float(v.analogValue) if v.HasField("analogValue")
-                  else float(v.digitalValue)) for v in md.readIORequest) if md.readIORequest
-        else (),
+                  else float(v.digitalValue)) for v in md.readIORequest),
     )
 
 
@@ -411,80 +357,8 @@ def decode_command(datagram: bytes, framing: Framing) -> Command:
     )
 
 
-_UINT32 = 0xFFFFFFFF
-
-
-def _varint(value: int) -> bytes:
-    """A non-negative integer as a protobuf varint (7 bits a byte, low first)."""
-    out = bytearray()
-    while value > 0x7F:
-        out.append((value & 0x7F) | 0x80)
-        value >>= 7
-    out.append(value)
-    return bytes(out)
-
-
-#: One JointValues message written unpacked: 7 times field 1 (value), wire type 1 (64-bit).
-_JOINT_VALUES_SIZE = N_JOINTS * 9  # 63 bytes: a one-byte length
-
-
-class _JointField:
-    """The bytes of one JointValues field (tag, length 63, then 7 x (tag 0x09, double)), kept
-    with the tags in place; the doubles are written through a strided view, in one step."""
-
-    def __init__(self) -> None:
-        self.buf = bytearray(2 + _JOINT_VALUES_SIZE)
-        self.buf[1] = _JOINT_VALUES_SIZE
-        self.buf[2::9] = b"\x09" * N_JOINTS
-        self.values = np.ndarray((N_JOINTS,), "<f8", buffer=self.buf, offset=3, strides=(9,))
-
-    def encode(self, field_tag: int, values: Array, name: str) -> bytes:
-        a = np.asarray(values, dtype=float)
-        if a.shape != (N_JOINTS,):
-            raise ValueError(f"{name} must have 7 values, got shape {a.shape}")
-        self.buf[0] = field_tag
-        self.values[:] = a
-        return bytes(self.buf)
-
-
-def _encode_command_fast(cmd: Command) -> bytes:
-    """The protobuf bytes of a command with joint positions and/or torques only (no wrench, no
-    I/O): what ``SerializeToString`` writes for it, byte for byte (fields in number order,
-    joint arrays unpacked), without building a message. tests/test_fri_hotpath.py holds the
-    two to the same bytes."""
-    header = (b"\x08" + _varint(cmd.message_identifier) + b"\x10" + _varint(cmd.sequence)
-              + b"\x18" + _varint(cmd.reflected_sequence))
-    out = b"\x0a" + _varint(len(header)) + header
-    if cmd.has_command_data or cmd.q is not None or cmd.tau is not None:
-        data = b""
-        joints = _take(_JointField)
-        try:
-            if cmd.q is not None:
-                data += joints.encode(0x0A, cmd.q, "commandData.jointPosition")
-            if cmd.tau is not None:
-                data += joints.encode(0x1A, cmd.tau, "commandData.jointTorque")
-        finally:
-            _give(joints)
-        out += b"\x12" + _varint(len(data)) + data
-    return out
-
-
 def encode_command(cmd: Command, framing: Framing) -> bytes:
-    """One datagram carrying ``cmd``; ``commandData`` only if it has content or is asked for.
-
-    A command of joint positions (and torques) is written directly (:func:`_encode_command_fast`,
-    a few microseconds: the client's every answer); one with a wrench or I/O through the
-    generated protobuf message.
-    """
-    if (cmd.wrench is None and not cmd.io and 0 <= cmd.sequence <= _UINT32
-            and 0 <= cmd.reflected_sequence <= _UINT32
-            and 0 <= cmd.message_identifier <= _UINT32):
-        return frame(_encode_command_fast(cmd), framing)
-    return _encode_command_pb(cmd, framing)
-
-
-def _encode_command_pb(cmd: Command, framing: Framing) -> bytes:
-    """:func:`encode_command` through the generated protobuf message (any command)."""
+    """One datagram carrying ``cmd``; ``commandData`` only if it has content or is asked for."""
     m = pb.FRICommandMessage()
     m.header.messageIdentifier = cmd.message_identifier
     m.header.sequenceCounter = cmd.sequence
