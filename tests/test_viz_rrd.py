@@ -148,3 +148,41 @@ def test_replay_of_a_foreign_file_is_one_line(tmp_path: Path) -> None:
     bad.write_text("t,x\n1,2\n")
     with pytest.raises(RecordingError, match="not an hgcli recording"):
         replay.write_rrd(bad)
+
+
+def _last(rrd: Path, entity: str, component: str) -> list:
+    from rerun.chunk import RrdReader
+
+    found: list = []
+    for chunk in RrdReader(rrd).stream():
+        if chunk.entity_path.lstrip("/") == entity and not chunk.is_static:
+            batch = chunk.to_record_batch()
+            if component in batch.schema.names:
+                found.extend(v for v in batch.column(component).to_pylist() if v)
+    return found[-1]
+
+
+def test_the_trace_is_seen_on_the_nominal_line(live: tuple[Path, Path, dict]) -> None:
+    """The default view draws the nominal line as a wide translucent band and the TCP trace as
+    narrower coloured dots: the trace on the line is seen (before, dots of 1.5 mm hid the
+    0.8 mm line under them)."""
+    rrd, _, _ = live
+    nominal_radius = _last(rrd, scene.NOMINAL, "LineStrips3D:radii")[0]
+    trace_radius = _last(rrd, scene.TRACE, "Points3D:radii")[0]
+    assert trace_radius < nominal_radius
+    nominal_rgba = _last(rrd, scene.NOMINAL, "LineStrips3D:colors")[0]
+    trace_rgba = set(_last(rrd, scene.TRACE, "Points3D:colors"))
+    assert nominal_rgba not in trace_rgba and nominal_rgba & 0xFF < 255  # translucent
+
+
+@pytest.mark.parametrize("asked", [False, True])
+def test_the_reports_rrd_copies_only_when_asked(live: tuple[Path, Path, dict], tmp_path: Path,
+                                                asked: bool) -> None:
+    from hgcli.cli.main import main
+
+    _, csv, _ = live
+    out = tmp_path / "report"
+    args = ["evaluate", "report", str(csv), "-o", str(out)]
+    assert main([*args, "--rerun", "save"] if asked else args) == 0
+    assert (out / "report.html").exists()
+    assert len(list(out.rglob("*.rrd"))) == (1 if asked else 0)

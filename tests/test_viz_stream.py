@@ -184,3 +184,41 @@ def test_killed_run_keeps_a_readable_rrd(tmp_path: Path) -> None:
     assert len(logged) >= 500
     raw = rec.block("raw_", ["fx", "fy", "fz", "tx", "ty", "tz"])
     np.testing.assert_array_equal(logged, raw[: len(logged)])
+
+
+def _chunks(rrd: Path, entity: str) -> tuple[int, list[float]]:
+    from rerun.chunk import RrdReader
+
+    count, values = 0, []
+    for chunk in RrdReader(rrd).stream():
+        if chunk.entity_path.lstrip("/") == entity and not chunk.is_static:
+            count += 1
+            batch = chunk.to_record_batch()
+            col = next(n for n in batch.schema.names if n.endswith("scalars"))
+            values.extend(v[0] for v in batch.column(col).to_pylist())
+    return count, sorted(values)
+
+
+@pytest.mark.parametrize("compacted", [True, False])
+def test_the_saved_file_is_compacted_when_the_stream_closes(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, compacted: bool) -> None:
+    """Logged and flushed one row at a time (as a live run sends), the file holds a chunk per
+    row; closed, it holds a few, with every value (the negative control: COMPACT off)."""
+    import rerun as rr
+
+    monkeypatch.setattr(stream, "COMPACT", compacted)
+    viz = open_stream(RerunOptions(RerunMode.SAVE), tmp_path)
+    assert viz is not None
+    for k in range(200):
+        viz.rec.set_time("tick", sequence=k)
+        viz.rec.log("signal", rr.Scalars([float(k)]))
+        if k % 10 == 0:
+            viz.rec.flush()
+    viz.close()
+    count, values = _chunks(tmp_path / "rerun.rrd", "signal")
+    assert values == [float(k) for k in range(200)]
+    assert not viz.warnings
+    if compacted:
+        assert count <= 2
+    else:
+        assert count >= 10

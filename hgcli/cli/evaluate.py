@@ -79,12 +79,19 @@ def path_error(
     typer.echo(json.dumps(to_json(res), indent=2) if as_json else format_result(res))
 
 
+REPORT_RERUN = typer.Option(
+    rerun_options.RerunMode.OFF, "--rerun", case_sensitive=False,
+    help="A rerun replay of each recording: off (default: each run keeps its own rerun.rrd), "
+         "save (OUT/<run>.rrd), spawn (local viewer and the file), connect (viewer at "
+         "--rerun-url), auto (a viewer when a display is present, else save).")
+
+
 @evaluate_app.command(name="report")
 def report(
     recordings: list[Path] = RECORDINGS,
     out: Path = OUT,
     nominal: str = NOMINAL,
-    rerun: rerun_options.RerunMode = rerun_options.MODE,
+    rerun: rerun_options.RerunMode = REPORT_RERUN,
     rerun_file: Path = rerun_options.FILE,
     rerun_url: str = rerun_options.URL,
 ) -> None:

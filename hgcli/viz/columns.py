@@ -27,7 +27,7 @@ log = logging.getLogger(__name__)
 
 Array = NDArray[np.float64]
 _W = ["fx", "fy", "fz", "tx", "ty", "tz"]
-TRACE_RADIUS = 0.0015  # [m]
+TRACE_RADIUS = 0.0008  # [m]; narrower than the nominal band (scene.NOMINAL_RADIUS)
 
 
 class RowLogger:
@@ -238,6 +238,7 @@ class RowLogger:
         self.rec.set_time(scene.TIME, duration=float(t_last))
         self.rec.set_time(scene.TICK, sequence=int(tick_last))
         self.rec.log(scene.NOMINAL, rr.LineStrips3D([[self.p_start, end]],
-                                                    colors=[scene.NOMINAL_COLOR], radii=0.0008,
+                                                    colors=[scene.NOMINAL_RGBA],
+                                                    radii=scene.NOMINAL_RADIUS,
                                                     labels=[f"nominal {'xyz'[main]}"]))
         self.rec.reset_time()

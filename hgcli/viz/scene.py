@@ -61,6 +61,11 @@ HOLD_COLOR: RGB = (150, 150, 150)
 MEASURED_COLOR: RGB = (200, 200, 200)
 TORQUE_COLOR: RGB = (90, 220, 220)
 NOMINAL_COLOR: RGB = (255, 255, 255)
+#: The nominal line is a wide translucent white band, the TCP trace narrow dots coloured by
+#: motion group on top of it: with the trace within a tenth of a millimetre of the line (the
+#: precision mode's case), both stay visible in the default view, the band around the dots.
+NOMINAL_RGBA: tuple[int, int, int, int] = (*NOMINAL_COLOR, 90)
+NOMINAL_RADIUS = 0.003  # [m]
 SERIES_COLORS: tuple[RGB, ...] = ((230, 60, 60), (60, 200, 80), (70, 120, 240),
                                   (245, 160, 30), (180, 90, 220), (90, 220, 220),
                                   (230, 230, 90))

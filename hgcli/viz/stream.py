@@ -31,6 +31,13 @@ APPLICATION_ID = "hgcli"
 PROBE_TIMEOUT_S = 1.0
 FLUSH_TIMEOUT_S = 10.0
 SPAWN_TIMEOUT_S = 15.0
+COMPACT_TIMEOUT_S = 120.0
+#: Compact a saved ``.rrd`` when the stream closes (``rerun rrd optimize``).
+COMPACT = True
+#: The spawned viewer's memory limit: once it holds this much it drops the oldest data, so a
+#: long live run cannot grow it without bound (measured: 363 MB to 852 MB over a 12-minute
+#: run). ``HG_RERUN_MEMORY_LIMIT`` overrides it (a size, ``2GB``, or a share of RAM, ``25%``).
+VIEWER_MEMORY_LIMIT = "1GB"
 
 
 class VizError(HgError):
@@ -114,6 +121,38 @@ class VizStream:
             self.warnings.append(msg)
             log.warning(msg)
         self.rec.disconnect()
+        if COMPACT and self.plan.file is not None:
+            problem = compact(self.plan.file)
+            if problem is not None:
+                msg = f"rerun: {self.plan.file} left as written, not compacted ({problem})"
+                self.warnings.append(msg)
+                log.warning(msg)
+
+
+def compact(path: Path, timeout_s: float = COMPACT_TIMEOUT_S) -> str | None:
+    """Rewrite the ``.rrd`` at ``path`` with its chunks compacted (``rerun rrd optimize``: the
+    many small chunks a live stream sends become few large ones; a 2 s run: 535 chunks,
+    2.2 MiB, became 51 and 1.4 MiB), replacing the file atomically; None when done, else why
+    not (the file is then as written)."""
+    exe = _viewer_executable()
+    if exe is None:
+        return "no 'rerun' executable found"
+    if not path.is_file() or path.stat().st_size == 0:
+        return None
+    tmp = path.with_name(f".{path.name}.compacting")
+    try:
+        done = subprocess.run([exe, "rrd", "optimize", str(path), "-o", str(tmp)],
+                              stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                              stderr=subprocess.PIPE, timeout=timeout_s, check=False)
+        if done.returncode != 0 or not tmp.is_file() or tmp.stat().st_size == 0:
+            last = done.stderr.decode(errors="replace").strip().splitlines()[-1:]
+            return f"rerun rrd optimize exited with {done.returncode}: {' '.join(last)}"
+        os.replace(tmp, path)
+    except (OSError, subprocess.TimeoutExpired) as err:
+        return str(err)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return None
 
 
 def reachable(endpoint: Endpoint, timeout: float = PROBE_TIMEOUT_S) -> str | None:
@@ -229,7 +268,8 @@ def _spawn_viewer(endpoint: Endpoint) -> str | None:
     exe = _viewer_executable()
     if exe is None:
         return "no 'rerun' executable found"
-    cmd = [exe, f"--port={endpoint.port}", "--memory-limit=75%", "--hide-welcome-screen",
+    limit = os.environ.get("HG_RERUN_MEMORY_LIMIT", VIEWER_MEMORY_LIMIT)
+    cmd = [exe, f"--port={endpoint.port}", f"--memory-limit={limit}", "--hide-welcome-screen",
            "--expect-data-soon"]
     env = {**os.environ, "RERUN_APP_ONLY": "true"}
     try:
