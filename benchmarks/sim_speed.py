@@ -40,6 +40,11 @@ class MemorySink:
         pass
 
 
+#: The CPU time of this process [s] of each run() (rerun's logging process not included): on a
+#: shared machine it says what a run costs where the wall time says how busy the others were.
+CPU_S: list[float] = []
+
+
 def run(
     out: Path,
     scenario: str,
@@ -68,8 +73,9 @@ def run(
         extra_sinks=extra,
         robot_options={} if profile is None else {"profile": profile},
     )
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     summary = run_guide(req)
+    CPU_S.append(time.process_time() - c0)
     return summary["duration_s"], time.perf_counter() - t0
 
 
@@ -80,29 +86,30 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     cases = [("ideal", False), ("realistic", False), ("realistic", True)]
     with tempfile.TemporaryDirectory() as tmp:
-        results: dict[tuple[str, bool], list[tuple[float, float]]] = {c: [] for c in cases}
+        results: dict[tuple[str, bool], list[tuple[float, float, float]]] = {c: [] for c in cases}
         load = os.getloadavg()[0]
         for r in range(args.repeats):
             for profile, rerun in cases:
                 out = Path(tmp) / f"{profile}-{rerun}-{r}"
                 try:
-                    results[(profile, rerun)].append(
-                        run(out, "paper", rerun=rerun, profile=profile)
-                    )
+                    sim, wall = run(out, "paper", rerun=rerun, profile=profile)
+                    results[(profile, rerun)].append((sim, wall, CPU_S[-1]))
                 except (ImportError, AttributeError, TypeError) as err:
                     print(f"- paper scenario, {profile}, rerun: not measured ({err})")
         for (profile, rerun), got in results.items():
             if not got:
                 continue
-            factors = [sim / wall for sim, wall in got]
+            factors = [sim / wall for sim, wall, _ in got]
+            cpu_factors = [sim / cpu for sim, _, cpu in got]
             sim = got[0][0]
-            wall = float(np.median([w for _, w in got]))
+            wall = float(np.median([w for _, w, _ in got]))
             what = "rerun saving to a file" if rerun else "rerun off"
             print(
                 f"- paper scenario, {profile} profile, {what}: {sim:.2f} s simulated in "
                 f"{wall:.2f} s wall (median of {len(got)}): real-time factor "
                 f"**{float(np.median(factors)):.1f}** (runs: "
-                f"{', '.join(f'{f:.1f}' for f in factors)})"
+                f"{', '.join(f'{f:.1f}' for f in factors)}); per CPU second of this process "
+                f"{float(np.median(cpu_factors)):.1f}"
             )
         print(
             f"- load average (1 min) {load:.2f} at the start, {os.getloadavg()[0]:.2f} at the end"
