@@ -30,8 +30,8 @@ log = logging.getLogger(__name__)
 
 CACHE_ENV = "NUMBA_CACHE_DIR"
 
-_lock = threading.Lock()
-_kernels: types.SimpleNamespace | None = None
+_lock = threading.RLock()
+_kernels: Kernels | None = None
 _loading = threading.Event()
 
 __all__ = ["CACHE_ENV", "cache_dir", "fused_step", "kernels", "load_in_background", "snapshot"]
@@ -55,33 +55,52 @@ def _numba() -> Any:
     return numba
 
 
-def kernels() -> types.SimpleNamespace:
-    """The compiled kernels of :mod:`hgcli.core.fused` (compiled or loaded once a process).
+class Kernels:
+    """The compiled entry points of :mod:`hgcli.core.fused`, each compiled (or loaded from the
+    disk cache) when it is first asked for: a run that needs only ``step_flange_kernel``
+    loads only that one.
 
-    Each function of ``fused.KERNELS`` is compiled for its signature, with its calls to the
-    others bound to their compiled versions: the functions are rebuilt over a copy of the
-    module's namespace, so the module itself keeps its plain Python functions.
+    Each function of ``fused.KERNELS`` is rebuilt over a copy of the module's namespace with
+    its calls to the others bound to their compiled versions (the module itself keeps its
+    plain Python functions). The entry points are compiled for their signatures, with arrays
+    of any layout, so that no call meets a type it was not compiled for.
     """
+
+    def __init__(self) -> None:
+        self._numba = _numba()
+        self._namespace = dict(vars(fused))
+        self._options = {"nogil": True, "error_model": "numpy"}
+        for name, _ in fused.KERNELS:  # what the kernels call: compiled into their callers
+            self._namespace[name] = self._numba.njit(**self._options)(self._rebuilt(name))
+
+    def _rebuilt(self, name: str) -> types.FunctionType:
+        f = getattr(fused, name)
+        g = types.FunctionType(f.__code__, self._namespace, name, f.__defaults__)
+        g.__qualname__, g.__module__ = f.__qualname__, f.__module__
+        return g
+
+    def __getattr__(self, name: str) -> Any:
+        if name not in fused.ENTRY_POINTS:
+            raise AttributeError(name)
+        with _lock:
+            if name not in self.__dict__:
+                signature = dict(fused.KERNELS)[name]
+                compiled = self._numba.njit(signature, cache=True, **self._options)
+                self.__dict__[name] = compiled(self._rebuilt(name))
+                log.debug("%s ready (cache %s)", name, self._numba.config.CACHE_DIR)
+        return self.__dict__[name]
+
+
+def kernels() -> Kernels:
+    """The compiled kernels, with the one the control law runs loaded and called once."""
     global _kernels
     with _lock:
         if _kernels is None:
-            numba = _numba()
-            namespace = dict(vars(fused))
-            options = {"nogil": True, "error_model": "numpy"}
-            for name, signature in fused.KERNELS:
-                f = getattr(fused, name)
-                g = types.FunctionType(f.__code__, namespace, name, f.__defaults__)
-                g.__qualname__, g.__module__ = f.__qualname__, f.__module__
-                if name in fused.ENTRY_POINTS:  # compiled for its signature, cached on disk
-                    namespace[name] = numba.njit(signature, cache=True, **options)(g)
-                else:  # compiled into its callers (only when they are not in the cache)
-                    namespace[name] = numba.njit(**options)(g)
-            _kernels = types.SimpleNamespace(
-                **{name: namespace[name] for name in fused.ENTRY_POINTS}
-            )
-            _warm_up(_kernels)
-            log.debug("compiled control step ready (cache %s)", numba.config.CACHE_DIR)
-        return _kernels
+            _kernels = Kernels()
+    if _kernels.__dict__.get("_warm") is None:
+        _warm_up(_kernels)
+        _kernels.__dict__["_warm"] = True
+    return _kernels
 
 
 def load_in_background() -> None:
@@ -98,8 +117,8 @@ def _load_quietly() -> None:
         log.debug("loading the compiled step failed", exc_info=True)
 
 
-def _warm_up(k: types.SimpleNamespace, n: int = 7) -> None:
-    """One call of each entry point, so that the first real tick finds everything loaded."""
+def _warm_up(k: Kernels, n: int = 7) -> None:
+    """One call of the control law's kernel, so that the first real tick finds it loaded."""
     eye = np.eye(4)
     J = np.zeros((6, n))
     J[:, :6] = np.eye(6)
@@ -110,10 +129,7 @@ def _warm_up(k: types.SimpleNamespace, n: int = 7) -> None:
     S = np.zeros(fused.state_size(n))
     S[fused.S_RREF : fused.S_RREF + 9] = np.eye(3).ravel()
     out = np.empty(fused.unpack_sizes(n)[0])
-    K = np.empty(fused.K_J + 6 * n)
     z3, R = np.zeros(3), np.eye(3)
-    k.snapshot_kernel(eye, J, eye, eye, K)
-    k.step_kernel(P, S, z3, z3, z3, R, z3, R, J, z3, R, J, out)
     k.step_flange_kernel(P, S, z3, z3, z3, R, z3, R, J, eye, J, eye, out)
 
 

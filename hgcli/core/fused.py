@@ -278,8 +278,7 @@ class FusedStep:
     """
 
     def __init__(self, kernels: object) -> None:
-        self._kernel = kernels.step_kernel  # type: ignore[attr-defined]
-        self._flange_kernel = kernels.step_flange_kernel  # type: ignore[attr-defined]
+        self._kernels = kernels
         self._params: tuple[ControlParams, bool] | None = None
         self._P = np.zeros(0)
         self._n = 0
@@ -322,10 +321,11 @@ class FusedStep:
             kin.R_base_tcp, kin.p_base_sensor, kin.R_base_sensor, kin.J_base_tcp,
             fb.p_base_tcp, fb.R_base_tcp, kc.J_base_tcp,
         )  # fmt: skip
+        kernel = self._kernels.step_kernel  # type: ignore[attr-defined]
         try:
-            self._kernel(*args, out)
+            kernel(*args, out)
         except TypeError:  # an integer or non-array input: the compiled kernel takes float64
-            self._kernel(*(np.asarray(a, dtype=float) for a in args), out)
+            kernel(*(np.asarray(a, dtype=float) for a in args), out)
         return self._finish(out, n, state)
 
     def step_flange(
@@ -349,10 +349,11 @@ class FusedStep:
             kin.R_base_tcp, kin.p_base_sensor, kin.R_base_sensor, kin.J_base_tcp,
             T_base_flange, J_flange, T_flange_tcp,
         )  # fmt: skip
+        kernel = self._kernels.step_flange_kernel  # type: ignore[attr-defined]
         try:
-            self._flange_kernel(*args, out)
+            kernel(*args, out)
         except TypeError:
-            self._flange_kernel(*(np.asarray(a, dtype=float) for a in args), out)
+            kernel(*(np.asarray(a, dtype=float) for a in args), out)
         return self._finish(out, n, state)
 
 
