@@ -270,10 +270,11 @@ def summarize_run(
     ``true_max_rotation_deg``; None without truth), along the same main axis.
 
     It streams over the recording, ``chunk_rows`` rows at a time (:class:`RecordingReader`,
-    :class:`pathstats.PathAccumulator`, :class:`pathstats.MotionAccumulator`), and keeps about
-    90 bytes a row (before: the whole file, read as text, about 6.8 kB a row at its peak); the
-    numbers are those of :func:`pathstats.summarize` and :func:`pathstats.motion_stats` over
-    the whole recording.
+    :class:`pathstats.PathAccumulator`, :class:`pathstats.MotionAccumulator`), keeping about
+    24 bytes a row (before: the whole file, read as text, about 6.8 kB a row at its peak),
+    then reads again only the lines of the rows whose orientation it needs; the numbers are
+    those of :func:`pathstats.summarize` and :func:`pathstats.motion_stats` over the whole
+    recording.
     """
     reported, true = pathstats.PathAccumulator(), pathstats.PathAccumulator()
     motion = pathstats.MotionAccumulator(params.ik.q_min, params.ik.q_max, params.ik.qdot_max)
@@ -294,9 +295,18 @@ def summarize_run(
                 pose = chunk[:, cols.true_pose]
                 has_truth = bool(np.all(np.isfinite(pose)))
                 true.update(t, pose[:, :3], pose[:, 3:])
-    ps = reported.result()
+        # every row was one line of the body (no comment lines): the second pass reads lines
+        parse_all = reader.rows_read != reader.lines_parsed
     has_truth = has_truth and reported.rows > 0
-    true_ps = true.result(main_axis=ps.main_axis) if has_truth else None
+    # a second pass for the few rows whose orientation the summary reads (one in N // 2000)
+    with RecordingReader(recording_path) as again:
+        rows = again.rows_at(reported.rotation_rows(), parse_all=parse_all)
+    ps = reported.result(rows[:, cols.tcp_q])
+    true_ps = (
+        true.result(rows[:, cols.true_pose[3:]], main_axis=ps.main_axis)
+        if has_truth and cols.true_pose is not None
+        else None
+    )
     ms = motion.result()
     near = ms.min_sigma < params.ik.sigma_threshold
     compute = np.concatenate(compute_parts) if reported.rows else np.zeros(1)

@@ -338,6 +338,8 @@ class RecordingReader:
             raise RecordingError(f"{path}: no such recording") from err
         except OSError as err:
             raise RecordingError(f"{path}: cannot read recording: {err}") from err
+        self.lines_parsed = 0  # lines of the body given to the parser so far
+        self.rows_read = 0  # rows they held
         try:
             self.meta, self.columns = self._header()
         except BaseException:
@@ -363,7 +365,7 @@ class RecordingReader:
             )
         try:
             meta = json.loads(meta_text) if meta_text else {}
-        except json.JSONDecodeError as err:
+        except (json.JSONDecodeError, RecursionError) as err:  # RecursionError: nested deeply
             raise RecordingError(f"{path}: corrupt recording metadata: {err}") from err
         header = self._readline().removesuffix("\n")
         if not header:
@@ -411,9 +413,53 @@ class RecordingReader:
             lines = [line for line in batch if line != "\n"]
             data = self._parse(lines, parsed)
             parsed += len(lines)
+            self.lines_parsed = parsed
             del batch
             if data is not None:
+                self.rows_read += len(data)
                 yield data
+
+    def rows_at(self, indices: NDArray[np.int_], parse_all: bool = False) -> NDArray[np.float64]:
+        """The rows numbered ``indices`` (ascending, from 0, as :meth:`chunks` numbers them),
+        parsing only their lines: a second pass over a recording read once with
+        :meth:`chunks` (whose warnings it does not repeat).
+
+        A row is a line :meth:`chunks` gives the parser; that holds when every such line was a
+        row (``rows_read == lines_parsed`` after the first pass: no comment lines). Otherwise
+        give ``parse_all``: every chunk is parsed again and the rows picked from them.
+        """
+        width = len(self.columns)
+        wanted = [int(i) for i in indices]
+        if not wanted:
+            return np.zeros((0, width))
+        if parse_all:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)
+                picked_rows, start = [], 0
+                for chunk in self.chunks():
+                    here = [i - start for i in wanted if start <= i < start + len(chunk)]
+                    picked_rows.append(chunk[here])
+                    start += len(chunk)
+            return np.concatenate(picked_rows)
+        picked: list[str] = []
+        k, w = 0, 0
+        try:
+            line = self._fh.readline()
+            while line and w < len(wanted):
+                following = self._fh.readline()
+                whole = bool(following) or (
+                    line.endswith("\n") and len(line[:-1].split(",")) == width
+                )
+                if line != "\n" and whole:
+                    if k == wanted[w]:
+                        picked.append(line)
+                        w += 1
+                    k += 1
+                line = following
+        except (OSError, UnicodeDecodeError) as err:
+            raise RecordingError(f"{self.path}: cannot read recording: {err}") from err
+        data = self._parse(picked, 0)
+        return np.zeros((0, width)) if data is None else data
 
     def _parse(self, lines: list[str], before: int) -> NDArray[np.float64] | None:
         """The rows of ``lines``; a parse error names its row as in the whole body (the

@@ -118,20 +118,21 @@ def motion_stats(
 class PathAccumulator:
     """:func:`summarize` over a path given in consecutive chunks of rows, in bounded memory.
 
-    Feed the chunks in order with :meth:`update`; :meth:`result` returns what
+    Feed the chunks in order with :meth:`update`; then :meth:`rotation_rows` names the rows
+    whose quaternions :func:`summarize` reads for the orientation change (one in ``N // 2000``,
+    known once ``N`` is), and :meth:`result` with those quaternions returns what
     :func:`summarize` returns for the whole path, the same numbers to the last bit. It keeps
-    the running extremes, one float a row (the step lengths, summed at the end as
-    :func:`summarize` sums them) and the quaternions (four a row), of which :func:`summarize`
-    reads one in ``N // 2000`` once ``N`` is known.
+    the running extremes and one float a row (the step lengths, summed at the end as
+    :func:`summarize` sums them).
     """
 
     def __init__(self) -> None:
         self.rows = 0
         self._t0 = self._t1 = 0.0
         self._p0 = self._p1 = np.zeros(3)
+        self._q0 = self._q1 = np.array([1.0, 0.0, 0.0, 0.0])
         self._cross = np.zeros(3)
         self._steps: list[NDArray[np.float64]] = []
-        self._quats: list[NDArray[np.float64]] = []
 
     def update(
         self, t: NDArray[np.float64], p: NDArray[np.float64], quat: NDArray[np.float64]
@@ -140,37 +141,40 @@ class PathAccumulator:
         if len(t) == 0:
             return
         if self.rows == 0:
-            self._t0, self._p0 = float(t[0]), p[0].copy()
+            self._t0, self._p0, self._q0 = float(t[0]), p[0].copy(), quat[0].copy()
             steps = p
         else:
             steps = np.vstack([self._p1, p])
         self._cross = np.maximum(self._cross, np.max(np.abs(p - self._p0), axis=0))
         if len(steps) > 1:
             self._steps.append(np.linalg.norm(np.diff(steps, axis=0), axis=1))
-        self._quats.append(np.array(quat, dtype=float))
-        self._t1, self._p1 = float(t[-1]), p[-1].copy()
+        self._t1, self._p1, self._q1 = float(t[-1]), p[-1].copy(), quat[-1].copy()
         self.rows += len(t)
 
-    def result(self, main_axis: int | None = None) -> PathSummary:
-        """The :class:`PathSummary` of the rows so far (``main_axis`` as in :func:`summarize`)."""
+    def rotation_rows(self) -> NDArray[np.int_]:
+        """The rows (from 0) whose quaternions :meth:`result` needs: every ``N // 2000``-th."""
+        return np.arange(0, self.rows, max(1, self.rows // 2000))
+
+    def result(
+        self, quats_at_rows: NDArray[np.float64] | None = None, main_axis: int | None = None
+    ) -> PathSummary:
+        """The :class:`PathSummary` of the rows so far.
+
+        Args:
+            quats_at_rows: the quaternions (K x 4) of the rows :meth:`rotation_rows` names.
+            main_axis: as in :func:`summarize`.
+        """
         if self.rows == 0:
             return PathSummary(0.0, 0.0, np.zeros(3), main_axis or 0, np.zeros(3), 0.0)
+        if quats_at_rows is None or len(quats_at_rows) != len(self.rotation_rows()):
+            raise ValueError("result() needs the quaternions of every row rotation_rows() names")
         disp = self._p1 - self._p0
         main = int(np.argmax(np.abs(disp))) if main_axis is None else main_axis
         cross = self._cross.copy()
         cross[main] = 0.0
-        R0 = quat_wxyz_to_matrix(self._quats[0][0])
-        step = max(1, self.rows // 2000)
-        rot = 0.0
-        first = True
-        start = 0  # row number of the chunk's first row
-        for chunk in self._quats:
-            for q in chunk[(-start) % step :: step]:
-                angle = rotation_angle(R0.T @ quat_wxyz_to_matrix(q))
-                rot = angle if first else max(rot, angle)
-                first = False
-            start += len(chunk)
-        rot = max(rot, rotation_angle(R0.T @ quat_wxyz_to_matrix(self._quats[-1][-1])))
+        R0 = quat_wxyz_to_matrix(self._q0)
+        rot = max(rotation_angle(R0.T @ quat_wxyz_to_matrix(q)) for q in quats_at_rows)
+        rot = max(rot, rotation_angle(R0.T @ quat_wxyz_to_matrix(self._q1)))
         length = float(np.sum(np.concatenate(self._steps))) if self.rows > 1 else 0.0
         return PathSummary(self._t1 - self._t0, length, disp, main, cross, rot)
 
