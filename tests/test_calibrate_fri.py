@@ -49,13 +49,20 @@ rpy_deg = [0.0, 0.0, 0.0]
 
 
 def _controller_config(path: Path, send_period_ms: int) -> Path:
-    lines = [f"send_period_ms = {send_period_ms}", "overlay_start_s = 0.05",
-             "close_after_s = 0.2", "client_timeout_s = 30", "abort_on_quality = false"]
+    lines = [
+        f"send_period_ms = {send_period_ms}",
+        "overlay_start_s = 0.05",
+        "close_after_s = 0.2",
+        "client_timeout_s = 30",
+        "abort_on_quality = false",
+    ]
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return path
 
 
-def calibrate_through_fri(tmp_path: Path, send_period_ms: int, extra: tuple[str, ...] = ()) -> tuple[int, str, dict, dict | None]:
+def calibrate_through_fri(
+    tmp_path: Path, send_period_ms: int, extra: tuple[str, ...] = ()
+) -> tuple[int, str, dict, dict | None]:
     """Run `hg fri-sim` and `hg calibrate --robot iiwa` against it; their exit code of
     calibrate, its stderr, the controller's statistics and calibrate's report (or None)."""
     client_port, controller_port = free_udp_port(), free_udp_port()
@@ -64,20 +71,59 @@ def calibrate_through_fri(tmp_path: Path, send_period_ms: int, extra: tuple[str,
     stats = tmp_path / "stats.json"
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     controller = subprocess.Popen(
-        [*HG, "fri-sim", "--config",
-         str(_controller_config(tmp_path / "sim.toml", send_period_ms)),
-         "--port", str(controller_port), "--client-port", str(client_port),
-         "--operator", "none", "--tool", str(TRUE_TOOL),
-         "--sim-config", str(tmp_path / "backend.toml"), "--stats-json", str(stats)],
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
+        [
+            *HG,
+            "fri-sim",
+            "--config",
+            str(_controller_config(tmp_path / "sim.toml", send_period_ms)),
+            "--port",
+            str(controller_port),
+            "--client-port",
+            str(client_port),
+            "--operator",
+            "none",
+            "--tool",
+            str(TRUE_TOOL),
+            "--sim-config",
+            str(tmp_path / "backend.toml"),
+            "--stats-json",
+            str(stats),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        env=env,
+    )
     try:
         client = subprocess.run(
-            [*HG, "calibrate", "--robot", "iiwa", "--wrench", "joint-torque",
-             "--tool", str(tmp_path / "guess.toml"), "--out", str(tmp_path / "run"),
-             "--rerun", "off",
-             "-R", f"controller_port={controller_port}", "-R", f"client_port={client_port}",
-             "-R", "client_host=127.0.0.1", "-R", "receive_timeout_s=0.5", *extra],
-            capture_output=True, text=True, env=env, timeout=600)
+            [
+                *HG,
+                "calibrate",
+                "--robot",
+                "iiwa",
+                "--wrench",
+                "joint-torque",
+                "--tool",
+                str(tmp_path / "guess.toml"),
+                "--out",
+                str(tmp_path / "run"),
+                "--rerun",
+                "off",
+                "-R",
+                f"controller_port={controller_port}",
+                "-R",
+                f"client_port={client_port}",
+                "-R",
+                "client_host=127.0.0.1",
+                "-R",
+                "receive_timeout_s=0.5",
+                *extra,
+            ],
+            capture_output=True,
+            text=True,
+            env=env,
+            timeout=600,
+        )
         log, _ = controller.communicate(timeout=60)
     finally:
         if controller.poll() is None:
@@ -92,22 +138,27 @@ def calibrate_through_fri(tmp_path: Path, send_period_ms: int, extra: tuple[str,
 def _errors(report: dict) -> tuple[float, float]:
     true = session.load_tool(str(TRUE_TOOL))
     est = report["estimate"]
-    return (abs(est["mass_kg"] - true.mass),
-            float(np.linalg.norm(np.subtract(est["com_m"], true.com))))
+    return (
+        abs(est["mass_kg"] - true.mass),
+        float(np.linalg.norm(np.subtract(est["com_m"], true.com))),
+    )
 
 
 @pytest.mark.parametrize("period_ms", [5, 1])
 def test_calibration_through_fri_finds_the_tool_and_leaves_no_cycle_unanswered(
-        tmp_path: Path, period_ms: int) -> None:
+    tmp_path: Path, period_ms: int
+) -> None:
     code, err, stats, report = calibrate_through_fri(tmp_path, period_ms)
     assert code == 0, err
     assert report is not None
     dm, dc = _errors(report)
     robot = report["status"]["robot"]
-    print(f"{period_ms} ms: mass error {dm * 1e3:.2f} g, CoM error {dc * 1e3:.3f} mm; client: "
-          f"{robot['late_answers']} late answers ({100 * robot['late_fraction']:.2f} %); "
-          f"controller: {stats['late']} late, {stats['missed_cycles']} missed cycles, "
-          f"{stats['unanswered_commanding']} commanding cycles unanswered")
+    print(
+        f"{period_ms} ms: mass error {dm * 1e3:.2f} g, CoM error {dc * 1e3:.3f} mm; client: "
+        f"{robot['late_answers']} late answers ({100 * robot['late_fraction']:.2f} %); "
+        f"controller: {stats['late']} late, {stats['missed_cycles']} missed cycles, "
+        f"{stats['unanswered_commanding']} commanding cycles unanswered"
+    )
     assert stats["unanswered_commanding"] == 0
     assert stats["rejected"] is None
     assert dm < 2e-3

@@ -21,8 +21,9 @@ MARGIN = np.deg2rad(10.0)
 TOOL = session.load_tool(str(DATA / "tool_medium.toml"))
 
 
-def _plan(separate: bool, pose_set: poses.PoseFile, strict: bool = False,
-          kind: str = "wrench") -> tuple[list[poses.PlannedPose], set[int]]:
+def _plan(
+    separate: bool, pose_set: poses.PoseFile, strict: bool = False, kind: str = "wrench"
+) -> tuple[list[poses.PlannedPose], set[int]]:
     kin = session.make_kinematics(TOOL)
     with planner.PosePlanner(TOOL, None, separate, kin) as plan:
         planned = plan.plan(pose_set, HOME, LIMITS, MARGIN, strict, kind, fit.AcceptanceLimits())

@@ -14,8 +14,14 @@ HG = str(Path(sys.executable).parent / "hg")
 
 
 def _hg(*args: str, **env: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([HG, *args], capture_output=True, text=True, timeout=120,
-                          env={**os.environ, **env}, stdin=subprocess.DEVNULL)
+    return subprocess.run(
+        [HG, *args],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env={**os.environ, **env},
+        stdin=subprocess.DEVNULL,
+    )
 
 
 @pytest.mark.parametrize("shell", ["bash", "zsh", "fish"])

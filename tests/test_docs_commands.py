@@ -37,37 +37,39 @@ FAST_DURATION_S = 0.5
 
 #: Commands not run here, with the reason (and where the same path is tested).
 SKIPPED = {
-    "hg guide --robot iiwa --wrench netft --wrench-option host=192.168.1.1":
-        "needs a real Net F/T at 192.168.1.1 (tests/test_netft_*.py run the client)",
-    "hg guide --robot iiwa --wrench netft --wrench-config netft.toml":
-        "needs a real iiwa and Net F/T",
+    "hg guide --robot iiwa --wrench netft --wrench-option host=192.168.1.1": (
+        "needs a real Net F/T at 192.168.1.1 (tests/test_netft_*.py run the client)"
+    ),
+    "hg guide --robot iiwa --wrench netft --wrench-config netft.toml": (
+        "needs a real iiwa and Net F/T"
+    ),
     "hg guide --robot iiwa --robot-config robot.toml --wrench joint-torque --config "
-    "docs/fri/sign-check.toml --duration 3":
-        "needs a real iiwa (robot.toml: its address)",
-    "hg plugins":
-        "docs/plugins.md: the output of the example plugin installed "
-        "(tests/test_plugin_docs.py installs it and runs these)",
+    "docs/fri/sign-check.toml --duration 3": "needs a real iiwa (robot.toml: its address)",
     "hg guide --robot acme-arm --robot-option model=ur5e --wrench acme-push --operator none "
-    "--duration 1.5 --rerun off --out runs/acme":
-        "the example plugin of docs/plugins.md (tests/test_plugin_docs.py)",
+    "--duration 1.5 --rerun off --out runs/acme": (
+        "the example plugin of docs/plugins.md (tests/test_plugin_docs.py)"
+    ),
     "hg acme-hello --name bench": "the example plugin of docs/plugins.md",
-    "hg evaluate sweep my-sweep.toml -o runs/sweep --workers 4 --duration 5":
-        "my-sweep.toml is the reader's own file",
-    "hg evaluate path-error RUN/recording.csv --nominal RUN/waypoints.toml":
-        "RUN is the reader's run folder of a taught run (tests/test_teach.py)",
+    "hg evaluate sweep my-sweep.toml -o runs/sweep --workers 4 --duration 5": (
+        "my-sweep.toml is the reader's own file"
+    ),
+    "hg evaluate path-error RUN/recording.csv --nominal RUN/waypoints.toml": (
+        "RUN is the reader's run folder of a taught run (tests/test_teach.py)"
+    ),
     "DISPLAY=:99 hg guide": "needs Xvfb and the rerun viewer",
 }
 
 FRI_SIM = "hg fri-sim --send-period 5 --operator paper"
-NETFT_SIM = ("hg netft-sim --port 49152 --http-port 8080 --rate 7000 --force 0,0,11.77 "
-             "--fault drop=0.01")
+NETFT_SIM = (
+    "hg netft-sim --port 49152 --http-port 8080 --rate 7000 --force 0,0,11.77 --fault drop=0.01"
+)
 
 #: A program the documentation starts in a second terminal, and the command that talks to it
 #: (the next one): the first runs in the background until the second is done, on free ports.
 PAIRS = {
     FRI_SIM: "hg guide --robot iiwa --robot-config docs/fri/loopback.toml --wrench joint-torque",
     NETFT_SIM: "hg guide --robot sim --wrench netft -W host=127.0.0.1 -W http_port=8080 -W "
-               "max_missed_ticks=10",
+    "max_missed_ticks=10",
 }
 
 #: Commands that cannot be shortened: the slow tier runs them as written (with their file's
@@ -135,7 +137,7 @@ def _shortened(words: list[str]) -> list[str]:
         return words
     if "--duration" in words:
         k = words.index("--duration") + 1
-        words = [*words[:k], str(min(float(words[k]), FAST_DURATION_S)), *words[k + 1:]]
+        words = [*words[:k], str(min(float(words[k]), FAST_DURATION_S)), *words[k + 1 :]]
         return words
     return [*words, "--duration", str(FAST_DURATION_S)]
 
@@ -160,18 +162,26 @@ def _on_free_ports(server: str, client: list[str], cwd: Path) -> tuple[list[str]
         # command that does not work), which the default policy rates below GOOD
         policy = cwd / "fri-sim-policy.toml"
         policy.write_text("abort_on_quality = false\n", encoding="utf-8")
-        return ([*words, "--port", str(a), "--client-port", str(b), "--config", str(policy)],
-                [*client, "-R", f"controller_port={a}", "-R", f"client_port={b}"])
+        return (
+            [*words, "--port", str(a), "--client-port", str(b), "--config", str(policy)],
+            [*client, "-R", f"controller_port={a}", "-R", f"client_port={b}"],
+        )
     http = free_tcp_port()
     swap = {"49152": str(a), "8080": str(http), "http_port=8080": f"http_port={http}"}
-    return ([swap.get(w, w) for w in words], [*(swap.get(w, w) for w in client), "-W",
-                                               f"port={a}"])
+    return ([swap.get(w, w) for w in words], [*(swap.get(w, w) for w in client), "-W", f"port={a}"])
 
 
 def _start(words: list[str], cwd: Path) -> subprocess.Popen[str]:
     """A background program, once it printed its first line (it listens then)."""
-    proc = subprocess.Popen([HG, *words[1:]], cwd=cwd, env=_env(), stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True, stdin=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [HG, *words[1:]],
+        cwd=cwd,
+        env=_env(),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        stdin=subprocess.DEVNULL,
+    )
     assert proc.stdout is not None
     first = proc.stdout.readline()
     assert first, f"`{shlex.join(words)}` ended before it started"
@@ -190,11 +200,18 @@ def _stop(proc: subprocess.Popen[str]) -> None:
 
 def _run(command: DocCommand, words: list[str], cwd: Path) -> None:
     env = _env()
-    done = subprocess.run([HG, *words[1:]], cwd=cwd, env=env, capture_output=True, text=True,
-                          timeout=900, stdin=subprocess.DEVNULL)
+    done = subprocess.run(
+        [HG, *words[1:]],
+        cwd=cwd,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=900,
+        stdin=subprocess.DEVNULL,
+    )
     assert done.returncode == 0, (
-        f"{command.where}: `{command.text}` exited with {done.returncode}:\n"
-        f"{done.stderr[-2000:]}")
+        f"{command.where}: `{command.text}` exited with {done.returncode}:\n{done.stderr[-2000:]}"
+    )
 
 
 def _run_file(path: Path, tmp_path: Path, slow: bool) -> tuple[int, int]:
@@ -242,9 +259,11 @@ def test_the_convention_finds_the_commands_and_every_table_entry_is_documented()
     assert "hg evaluate report runs/precision runs/free -o runs/report" in commands
     stale = [c for c in (*SKIPPED, *SLOW) if c not in commands]
     assert not stale, f"no longer in the docs: {stale}"
-    print(f"{len(commands)} documented hg commands: {len(SKIPPED)} skipped (hardware, a "
-          f"plugin or a file of the reader's), {len(SLOW)} slow, "
-          f"{len(commands) - len(SKIPPED) - len(SLOW)} fast")
+    print(
+        f"{len(commands)} documented hg commands: {len(SKIPPED)} skipped (hardware, a "
+        f"plugin or a file of the reader's), {len(SLOW)} slow, "
+        f"{len(commands) - len(SKIPPED) - len(SLOW)} fast"
+    )
     assert all(PAIRS[server] in commands for server in PAIRS)
 
 
@@ -252,8 +271,11 @@ def test_the_convention_finds_the_commands_and_every_table_entry_is_documented()
 def test_documented_commands_work(path: Path, tmp_path: Path) -> None:
     ran, skipped = _run_file(path, tmp_path, slow=False)
     print(f"{path.relative_to(ROOT)}: ran {ran} hg commands, skipped {skipped}")
-    expected = [c for c in doc_commands(path)
-                if _normal(c.text) not in SKIPPED and _normal(c.text) not in SLOW]
+    expected = [
+        c
+        for c in doc_commands(path)
+        if _normal(c.text) not in SKIPPED and _normal(c.text) not in SLOW
+    ]
     assert ran == len(expected)
 
 
@@ -269,8 +291,11 @@ def test_a_command_that_fails_fails_the_test(tmp_path: Path) -> None:
     """The negative control: a documented command that does not work is reported."""
     doc = tmp_path / "broken.md"
     doc.write_text("```sh\nhg guide --mode nonsense\n```\n", encoding="utf-8")
-    with pytest.raises(AssertionError, match=r"broken.md:2: `hg guide --mode nonsense` exited "
-                                             r"with 2"):
+    with pytest.raises(
+        AssertionError,
+        match=r"broken.md:2: `hg guide --mode nonsense` exited "
+        r"with 2",
+    ):
         global ROOT
         saved, ROOT = ROOT, tmp_path
         try:

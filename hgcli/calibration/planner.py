@@ -38,9 +38,16 @@ PLAN_TIMEOUT_S = 300.0
 _KINEMATICS: dict[str, Any] = {}  # in the worker: the kinematics of (tool, model), built once
 
 
-def plan_and_check(pose_set: poses.PoseFile, kinematics: Any, q_start: np.ndarray,
-                   limits: JointLimits, margin_rad: float, strict: bool, kind: str,
-                   acceptance: fit.AcceptanceLimits) -> list[poses.PlannedPose]:
+def plan_and_check(
+    pose_set: poses.PoseFile,
+    kinematics: Any,
+    q_start: np.ndarray,
+    limits: JointLimits,
+    margin_rad: float,
+    strict: bool,
+    kind: str,
+    acceptance: fit.AcceptanceLimits,
+) -> list[poses.PlannedPose]:
     """Plan every pose to joint positions and judge the set, before the robot moves.
 
     Raises:
@@ -56,9 +63,13 @@ def plan_and_check(pose_set: poses.PoseFile, kinematics: Any, q_start: np.ndarra
         return planned
     if kind == "joint":
         snaps = [kinematics.compute(p.q) for p in planned]
-        fit.check_pose_set(g, acceptance, "joint",
-                           np.array([jacobian_at_sensor(s) for s in snaps]),
-                           np.array([s.R_base_sensor for s in snaps]))
+        fit.check_pose_set(
+            g,
+            acceptance,
+            "joint",
+            np.array([jacobian_at_sensor(s) for s in snaps]),
+            np.array([s.R_base_sensor for s in snaps]),
+        )
     else:
         fit.check_pose_set(g, acceptance)
     return planned
@@ -74,8 +85,9 @@ class PosePlanner:
         kinematics: the kinematics to plan with in this process.
     """
 
-    def __init__(self, tool: ToolConfig, model_path: Path | None, separate: bool,
-                 kinematics: Any) -> None:
+    def __init__(
+        self, tool: ToolConfig, model_path: Path | None, separate: bool, kinematics: Any
+    ) -> None:
         self.tool_json = tool.model_dump_json()
         self.model_path = model_path
         self.separate = separate
@@ -86,7 +98,8 @@ class PosePlanner:
     def __enter__(self) -> PosePlanner:
         if self.separate:
             self._pool = concurrent.futures.ProcessPoolExecutor(
-                max_workers=1, mp_context=multiprocessing.get_context("spawn"))
+                max_workers=1, mp_context=multiprocessing.get_context("spawn")
+            )
             self._warm = self._pool.submit(_warm_up, self.tool_json, self.model_path)
         return self
 
@@ -95,18 +108,35 @@ class PosePlanner:
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
 
-    def plan(self, pose_set: poses.PoseFile, q_start: np.ndarray, limits: JointLimits,
-             margin_rad: float, strict: bool, kind: str,
-             acceptance: fit.AcceptanceLimits) -> list[poses.PlannedPose]:
+    def plan(
+        self,
+        pose_set: poses.PoseFile,
+        q_start: np.ndarray,
+        limits: JointLimits,
+        margin_rad: float,
+        strict: bool,
+        kind: str,
+        acceptance: fit.AcceptanceLimits,
+    ) -> list[poses.PlannedPose]:
         """:func:`plan_and_check`, here or in the worker (the caller's thread sleeps)."""
         if self._pool is None:
-            return plan_and_check(pose_set, self.kinematics, q_start, limits, margin_rad,
-                                  strict, kind, acceptance)
+            return plan_and_check(
+                pose_set, self.kinematics, q_start, limits, margin_rad, strict, kind, acceptance
+            )
         assert self._warm is not None
         self._warm.result(timeout=PLAN_TIMEOUT_S)
-        future = self._pool.submit(_plan_in_worker, self.tool_json, self.model_path, pose_set,
-                                   np.asarray(q_start, dtype=float), limits, margin_rad, strict,
-                                   kind, acceptance)
+        future = self._pool.submit(
+            _plan_in_worker,
+            self.tool_json,
+            self.model_path,
+            pose_set,
+            np.asarray(q_start, dtype=float),
+            limits,
+            margin_rad,
+            strict,
+            kind,
+            acceptance,
+        )
         outcome, value = future.result(timeout=PLAN_TIMEOUT_S)
         if outcome == "error":
             raise _rebuild(value)
@@ -118,8 +148,9 @@ def _kinematics(tool_json: str, model_path: Path | None) -> Any:
     if key not in _KINEMATICS:
         from hgcli import session
 
-        _KINEMATICS[key] = session.make_kinematics(ToolConfig.model_validate_json(tool_json),
-                                                   model_path)
+        _KINEMATICS[key] = session.make_kinematics(
+            ToolConfig.model_validate_json(tool_json), model_path
+        )
     return _KINEMATICS[key]
 
 
