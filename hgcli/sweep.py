@@ -13,6 +13,7 @@ does not exist stops it, before anything runs.
 
 from __future__ import annotations
 
+import json
 import logging
 import multiprocessing
 import re
@@ -59,6 +60,13 @@ class ParameterSet(Strict):
         default_factory=dict,
         description="guide-config overrides, merged table by table over the wrench source's "
         "guide config (configs/guide-<wrench>.toml or configs/guide.toml)",
+    )
+    identify_stiffness: dict[str, Any] | None = Field(
+        None,
+        description="before each run, identify the joints' stiffness with the tool in a fixture "
+        "on the same seed (hg calibrate --joint-stiffness) and guide with it; the table gives "
+        "the robot options that clamp the tool, merged over robot_options, e.g. "
+        "{ robot_options = { twin = { fixture = true } } } on the simulator",
     )
 
 
@@ -138,6 +146,7 @@ class RunSpec:
     duration: float | None
     out: str
     tool_check: bool = True
+    identify_stiffness: dict[str, Any] | None = None
 
 
 @dataclass(frozen=True)
@@ -255,6 +264,7 @@ def load_sweep(path: Path | str, out: Path, duration: float | None = None) -> Sw
                             duration=duration if duration is not None else spec.duration,
                             out=str(folder / f"seed-{seed}"),
                             tool_check=spec.tool_check,
+                            identify_stiffness=pset.identify_stiffness,
                         )
                     )
     return Sweep(spec, path, tuple(runs))
@@ -304,11 +314,15 @@ def run_one(spec: RunSpec) -> RunRow:
     try:
         out.mkdir(parents=True, exist_ok=True)
         source = f"parameter set {spec.parameter_set!r}: guide"
+        overrides = spec.guide
+        if spec.identify_stiffness is not None:
+            stiffness = _identified_stiffness(spec, guide_config(spec.wrench, overrides, source))
+            overrides = merge_tables(overrides, {"hold": {"joint_stiffness": stiffness}})
         req = GuideRequest(
             robot=spec.robot,
             wrench=spec.wrench,
             tool=session.load_tool(spec.tool),
-            guide=guide_config(spec.wrench, spec.guide, source),
+            guide=guide_config(spec.wrench, overrides, source),
             out=out,
             scenario=Path(spec.scenario_path),
             duration=spec.duration,
@@ -325,6 +339,25 @@ def run_one(spec: RunSpec) -> RunRow:
         _write_error(out, traceback.format_exc())
         return _row(spec, False, f"crash: {type(err).__name__}: {err}")
     return _row(spec, bool(summary["ok"]), str(summary["reason"]), summary)
+
+
+def _identified_stiffness(spec: RunSpec, guide: GuideConfig) -> list[float]:
+    """The joints' stiffness identified on this run's robot and seed with the tool clamped
+    (:mod:`hgcli.calibration.stiffness`), written to ``joint-stiffness.json`` in the run folder."""
+    from hgcli import session
+    from hgcli.calibration import stiffness
+
+    clamp = merge_tables(spec.robot_options, spec.identify_stiffness.get("robot_options", {}))
+    result = stiffness.identify_on(
+        spec.robot, spec.wrench, session.load_tool(spec.tool), guide, clamp,
+        spec.wrench_options, spec.seed,
+    )
+    values = [round(float(k), 1) for k in result.fit.stiffness]
+    (Path(spec.out) / "joint-stiffness.json").write_text(
+        json.dumps({"joint_stiffness": values,
+                    "std": [round(float(k), 1) for k in result.fit.stiffness_std]}) + "\n",
+        encoding="utf-8")
+    return values
 
 
 def _write_error(out: Path, text: str) -> None:

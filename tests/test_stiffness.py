@@ -3,6 +3,8 @@ and the procedure on the faithful twin's fixture (hgcli.calibration.stiffness)."
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -103,3 +105,48 @@ def test_an_unclamped_tool_stops_at_the_first_step() -> None:
     # wound, and the procedure refuses before stepping a second joint.
     with pytest.raises(procedure.NotClampedError, match="not held in a fixture"):
         _measure(False)
+
+
+def _cli(capsys, *args: str) -> tuple[int, str, str]:  # noqa: ANN001
+    from hgcli.cli.main import main
+
+    code = main(list(args))
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+@pytest.mark.slow
+def test_the_command_writes_a_guide_config_that_hg_guide_reads(capsys, tmp_path) -> None:  # noqa: ANN001
+    from hgcli.config import GuideConfig, load
+
+    run = tmp_path / "run"
+    code, out, err = _cli(
+        capsys,
+        "calibrate",
+        "--joint-stiffness",
+        "-R",
+        "profile=realistic",
+        "-R",
+        "twin.fixture=true",
+        "--out",
+        str(run),
+    )
+    assert code == 0, err
+    assert "identified" in out and "wrote" in out
+    guide = load(GuideConfig, run / "guide.toml")
+    values = np.asarray(guide.hold.joint_stiffness)
+    assert values.shape == (7,) and not np.allclose(values, 1e4)
+    base = load(GuideConfig, Path("configs/guide.toml").resolve())
+    assert guide.model_dump(exclude={"hold"}) == base.model_dump(exclude={"hold"})  # the rest kept
+    assert (run / "report.json").exists() and (run / "report.txt").exists()
+
+
+@pytest.mark.slow
+def test_the_command_without_a_fixture_refuses_in_one_line(capsys, tmp_path) -> None:  # noqa: ANN001
+    run = tmp_path / "run"
+    code, _, err = _cli(
+        capsys, "calibrate", "--joint-stiffness", "-R", "profile=realistic", "--out", str(run)
+    )
+    assert code == 2
+    assert err.count("\n") == 1 and "not held in a fixture" in err, err
+    assert not run.exists()  # no empty run folder left behind

@@ -16,9 +16,16 @@ about a milliradian, from where it started).
 
 from __future__ import annotations
 
+import contextlib
+import datetime as _dt
+import json
 import math
+import os
+import tempfile
+import tomllib
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -77,6 +84,7 @@ class StiffnessResult:
     step_rad: Array
     q_clamped: Array
     nominal: Array
+    joint_names: tuple[str, ...] = ()
 
 
 @dataclass
@@ -227,15 +235,170 @@ def identify_on(
     wrench_options: dict[str, Any],
     seed: int = 0,
     settings: StiffnessSettings | None = None,
+    period: float | None = None,
 ) -> StiffnessResult:
     """Open the plugins (the tool clamped: ``robot_options`` say how on a simulator), step the
-    joints and identify their stiffness; the nominal stiffness and the rate are the guide
-    config's."""
+    joints and identify their stiffness; the nominal stiffness is the guide config's, the
+    control period [s] its rate unless given."""
     from hgcli import session
 
-    context = PluginContext(tool=tool, period=1.0 / guide.rate_hz, seed=seed)
+    period = 1.0 / guide.rate_hz if period is None else period
+    context = PluginContext(tool=tool, period=period, seed=seed)
     plugins = session.make_plugins(robot_name, wrench_name, context, robot_options, wrench_options)
     kinematics = session.make_kinematics(tool, plugins.robot.model_path)
     with plugins.robot, plugins.source:
         nominal = session.joint_stiffness(guide, plugins.robot.robot_model.limits)
-        return measure(plugins.robot, plugins.source, kinematics, nominal, context.period, settings)
+        result = measure(
+            plugins.robot, plugins.source, kinematics, nominal, context.period, settings
+        )
+        result.joint_names = tuple(plugins.robot.robot_model.joint_names)
+        return result
+
+
+def guide_config_text(base_text: str, result: StiffnessResult, header: str) -> str:
+    """A guide config: ``base_text`` (a guide config's TOML, comments kept) with ``[hold]
+    joint_stiffness`` set to the identified values, and ``header`` (comment lines) on top."""
+    values = ", ".join(f"{k:.1f}" for k in result.fit.stiffness)
+    line = f"joint_stiffness = [{values}]  # [N·m/rad], identified (hg calibrate --joint-stiffness)"
+    lines = base_text.splitlines()
+    table, done, out = None, False, []
+    for text in lines:
+        stripped = text.strip()
+        if stripped.startswith("[") and not stripped.startswith("[["):
+            if table == "hold" and not done:
+                out.append(line)
+                done = True
+            table = stripped[1:].split("]")[0].strip()
+        if table == "hold" and stripped.split("=")[0].strip() == "joint_stiffness":
+            out.append(line)
+            done = True
+            continue
+        out.append(text)
+    if not done:
+        if table != "hold":
+            out += ["", "[hold]"]
+        out.append(line)
+    comments = [f"# {h}" if h else "#" for h in header.splitlines()]
+    return "\n".join(comments + out) + "\n"
+
+
+def report_text(result: StiffnessResult, joint_names: Sequence[str]) -> str:
+    """The identification as a table: nominal, identified, standard error, change."""
+    rows = [f"{'joint':<6} {'nominal':>10} {'identified':>11} {'std':>8} {'change':>8}"]
+    for name, k0, k, s in zip(
+        joint_names, result.nominal, result.fit.stiffness, result.fit.stiffness_std, strict=True
+    ):
+        rows.append(f"{name:<6} {k0:>10.0f} {k:>11.0f} {s:>8.0f} {100 * (k / k0 - 1):>+7.1f}%")
+    rows.append(
+        f"steps of {1e3 * float(np.max(result.step_rad)):.2f} mrad at most; residual "
+        f"{1e6 * result.fit.residual_rms:.2f} urad RMS; condition number {result.fit.condition:.1f}"
+    )
+    return "\n".join(rows)
+
+
+@dataclass
+class StiffnessRequest:
+    """Everything `hg calibrate --joint-stiffness` was asked.
+
+    Attributes:
+        guide_path: the guide config the identified stiffness goes into (its other values are
+            copied, comments included).
+        output: the guide config to write (atomically); default ``out/guide.toml``.
+        out: the run folder for report.txt and report.json (created after a successful fit).
+    """
+
+    robot: str
+    wrench: str
+    tool: ToolConfig
+    guide_path: Path
+    out: Path
+    output: Path | None = None
+    robot_options: dict[str, Any] = field(default_factory=dict)
+    wrench_options: dict[str, Any] = field(default_factory=dict)
+    seed: int = 0
+    settings: StiffnessSettings = field(default_factory=StiffnessSettings)
+    period: float | None = None  # [s]; default the guide config's rate
+
+
+def run_stiffness(req: StiffnessRequest) -> str:
+    """Identify the joints' stiffness and write the guide config that uses it; returns the
+    report. Nothing is written unless the identification succeeded.
+
+    Raises:
+        NotClampedError, CalibrationError: the identification failed (nothing written).
+        ConfigError: the guide config is invalid.
+    """
+    from hgcli.config import load
+
+    guide = load(GuideConfig, req.guide_path)
+    made = not req.out.exists()
+    try:
+        return _run_stiffness(req, guide)
+    finally:
+        if made:
+            with contextlib.suppress(OSError):
+                req.out.rmdir()  # only when empty: a refused identification leaves no folder
+
+
+def _run_stiffness(req: StiffnessRequest, guide: GuideConfig) -> str:
+    from hgcli.config import validate
+    from hgcli.runlock import RunLock
+
+    with RunLock(req.out, "calibrate --joint-stiffness"):
+        result = identify_on(
+            req.robot,
+            req.wrench,
+            req.tool,
+            guide,
+            req.robot_options,
+            req.wrench_options,
+            req.seed,
+            req.settings,
+            req.period,
+        )
+        names = result.joint_names or tuple(f"A{i + 1}" for i in range(result.nominal.size))
+        stamp = _dt.datetime.now(_dt.UTC).replace(microsecond=0).isoformat()
+        table = report_text(result, names)
+        header = (
+            f"{req.guide_path.name} with the joint stiffness identified by hg calibrate "
+            f"--joint-stiffness\non {stamp}, robot {req.robot}, tool clamped at q = "
+            f"[{', '.join(f'{v:.4f}' for v in result.q_clamped)}] rad:\n{table}"
+        )
+        text = guide_config_text(req.guide_path.read_text(encoding="utf-8"), result, header)
+        validate(GuideConfig, tomllib.loads(text), "the identified guide config")
+        output = req.output or req.out / "guide.toml"
+        req.out.mkdir(parents=True, exist_ok=True)
+        (req.out / "report.txt").write_text(table + "\n", encoding="utf-8")
+        (req.out / "report.json").write_text(
+            json.dumps(
+                {
+                    "created": stamp,
+                    "robot": req.robot,
+                    "guide_config": str(req.guide_path),
+                    "q_clamped": result.q_clamped.tolist(),
+                    "step_rad": result.step_rad.tolist(),
+                    "nominal": result.nominal.tolist(),
+                    "joint_stiffness": result.fit.stiffness.round(1).tolist(),
+                    "joint_stiffness_std": result.fit.stiffness_std.round(1).tolist(),
+                    "residual_rms_rad": result.fit.residual_rms,
+                    "condition": result.fit.condition,
+                },
+                indent=2,
+            )
+            + "\n",
+            encoding="utf-8",
+        )
+        _write_atomically(output, text)
+    return f"{table}\nwrote {output} (hg guide --config {output})"
+
+
+def _write_atomically(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise

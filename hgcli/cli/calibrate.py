@@ -62,6 +62,15 @@ RATE = typer.Option(
     None, "--rate", min=1.0,
     help="Control rate [Hz]; default: the robot's own pace if it sets one (iiwa: the FRI "
          "controller's send period), else 1000.")
+JOINT_STIFFNESS = typer.Option(
+    False, "--joint-stiffness",
+    help="Identify each joint's stiffness instead, with the tool clamped in a fixture (motor "
+         "steps of about 1.5 mrad, docs/calibration.md); writes a guide config (--output, "
+         "default RUN/guide.toml) that is --config with the identified [hold] joint_stiffness.")
+GUIDE_CONFIG = typer.Option(
+    None, "--config",
+    help="With --joint-stiffness: the guide config to start from (default the wrench "
+         "source's, configs/guide.toml).")
 OUT = typer.Option(
     None, "--out", "-o",
     help="Run folder for report.json and report.txt; default runs/<date-time>-calibrate "
@@ -92,6 +101,8 @@ def calibrate(
     rerun: rerun_options.RerunMode = rerun_options.MODE,
     rerun_file: Path = rerun_options.FILE,
     rerun_url: str = rerun_options.URL,
+    joint_stiffness: bool = JOINT_STIFFNESS,
+    config: Path = GUIDE_CONFIG,
 ) -> None:
     """Identify the tool's mass, centre of mass and the sensor bias.
 
@@ -121,6 +132,10 @@ def calibrate(
     if rate is None:  # a robot that sets its own pace (an FRI controller) sets the rate
         rate = common.robot_rate(robot, robot_options) or DEFAULT_RATE_HZ
     run_dir = out if out is not None else _default_run_dir()
+    if joint_stiffness:
+        _joint_stiffness(robot, wrench, tool, config, output, run_dir, robot_options,
+                         wrench_options, seed, 1.0 / rate)
+        return
     viz_options = rerun_options.RerunOptions.from_cli(rerun, rerun_file, rerun_url)
     if viz_options.mode is rerun_options.RerunMode.AUTO and not rerun_options.display_available():
         viz_options = rerun_options.RerunOptions(rerun_options.RerunMode.OFF)
@@ -156,6 +171,22 @@ def calibrate(
         if viz is not None:
             viz.close()
     typer.echo(outcome.text)
+
+
+def _joint_stiffness(robot: str, wrench: str, tool: str, config: Path | None,
+                     output: Path | None, run_dir: Path, robot_options: dict,
+                     wrench_options: dict, seed: int, period: float) -> None:
+    """`hg calibrate --joint-stiffness` (hgcli.calibration.stiffness)."""
+    from hgcli import session
+    from hgcli.calibration.stiffness import StiffnessRequest, run_stiffness
+    from hgcli.config import guide_config_path
+
+    req = StiffnessRequest(
+        robot=robot, wrench=wrench, tool=session.load_tool(tool),
+        guide_path=config if config is not None else guide_config_path(wrench), out=run_dir,
+        output=output, robot_options=robot_options, wrench_options=wrench_options, seed=seed,
+        period=period)
+    typer.echo(run_stiffness(req))
 
 
 def _open_viz(options: rerun_options.RerunOptions, req: CalibrateRequest) -> Any:
