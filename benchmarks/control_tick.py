@@ -123,19 +123,32 @@ def engines(kinematics, params, raw: Wrench, q: np.ndarray, n: int) -> None:
     zeros = np.zeros(q.size)
     sample = WrenchSample(raw, 0.0)
     rng = np.random.default_rng(0)
-    tick_us: dict[str, list[float]] = {name: [] for name in laws}
-    step_us: dict[str, list[float]] = {name: [] for name in laws}
     for law in laws.values():
         law.start(RobotState(0.0, q.copy(), zeros, zeros, q_commanded=q.copy()),
                   kinematics.compute(q), sample)  # fmt: skip
+    T_ft, T_fs = kinematics.T_flange_tcp, kinematics.T_flange_sensor
+
+    def fused_kinematics(qm: np.ndarray) -> object:
+        T, J = kinematics.flange(qm)
+        return compiled.snapshot(T, J, qm, T_ft, T_fs)
+
+    # (engine, the law, the measured kinematics): the last one is not what hg guide runs (the
+    # loop computes Kinematics.compute), it shows what fusing those kinematics too would give
+    variants = {
+        "numpy": (laws["numpy"], kinematics.compute),
+        "compiled": (laws["compiled"], kinematics.compute),
+        "compiled, measured kinematics fused too": (laws["compiled"], fused_kinematics),
+    }
+    tick_us = {name: [] for name in variants}
+    step_us = {name: [] for name in variants}
     block = 500
     for _ in range(max(1, n // block)):
-        for name, law in laws.items():
+        for name, (law, measured) in variants.items():
             for _ in range(block):
                 qm = q + rng.normal(0, 1e-5, q.size)
                 state = RobotState(0.0, qm, zeros, zeros)
                 t0 = time.perf_counter_ns()
-                k = kinematics.compute(qm)
+                k = measured(qm)
                 t1 = time.perf_counter_ns()
                 law.step(state, k, sample)
                 t2 = time.perf_counter_ns()
@@ -143,9 +156,10 @@ def engines(kinematics, params, raw: Wrench, q: np.ndarray, n: int) -> None:
                 step_us[name].append((t2 - t1) / 1e3)
     print("| engine | part | median [us] | p99 [us] | p99.9 [us] | max [us] |")
     print("|---|---|---|---|---|---|")
-    for name in laws:
-        print(row(f"{name} | control law (kinematics at the command + step)",
-                  np.array(step_us[name])))  # fmt: skip
+    for name in variants:
+        if name in laws:
+            print(row(f"{name} | control law (kinematics at the command + step)",
+                      np.array(step_us[name])))  # fmt: skip
         print(row(f"{name} | **whole tick** (kinematics at the measured joints + control law)",
                   np.array(tick_us[name])))  # fmt: skip
     # what the compiled tick is made of
@@ -172,11 +186,13 @@ def engines(kinematics, params, raw: Wrench, q: np.ndarray, n: int) -> None:
         print(row(name, timed(fn, n)))
     ratio = np.median(tick_us["compiled"]) / np.median(tick_us["numpy"])
     step_ratio = np.median(step_us["compiled"]) / np.median(step_us["numpy"])
+    fully = np.median(tick_us["compiled, measured kinematics fused too"])
     print()
     print(
         f"- compiled / numpy, median whole tick: **{ratio:.2f}** "
         f"({np.median(tick_us['compiled']):.1f} / {np.median(tick_us['numpy']):.1f} us); "
-        f"control law alone: **{step_ratio:.2f}**"
+        f"control law alone: **{step_ratio:.2f}**; with the measured kinematics fused too "
+        f"(not wired into the loop): {fully:.1f} us"
     )
 
 

@@ -231,37 +231,35 @@ def unpack(out: Array, n: int, previous: ControlState) -> StepResult:
     """The :class:`StepResult` of a step kernel's output (its arrays are views of ``out``)."""
     r = S_FIXED + 3 * n
     q_command = out[S_FIXED + 2 * n : r]
-    axis = int(out[S_AXIS])
-    rotation = _ROTATIONS[int(out[S_ROT])]
-    twist = out[S_TWIST : S_TWIST + 6]
+    x = out.tolist()  # the scalars, read once (an element of an array costs as much as this)
+    axis = int(x[S_AXIS])
+    rotation = _ROTATIONS[int(x[S_ROT])]
     state = ControlState(
         q_cmd=out[S_FIXED : S_FIXED + n],
         p_ref=out[S_PREF : S_PREF + 3],
         R_ref=out[S_RREF : S_RREF + 9].reshape(3, 3),
-        twist=twist,
+        twist=out[S_TWIST : S_TWIST + 6],
         axis=axis,
         rotation=rotation,
-        ff_wrench=out[S_FF : S_FF + 6] if out[S_HASFF] else None,
+        ff_wrench=out[S_FF : S_FF + 6] if x[S_HASFF] else None,
         q_rest=previous.q_rest,
-        pending=(int(out[S_PEND]), int(out[S_PEND + 1])),
-        pending_rotation=(int(out[S_PENDROT]), int(out[S_PENDROT + 1])),
-        sigma=float(out[S_SIGMA]),
+        pending=(int(x[S_PEND]), int(x[S_PEND + 1])),
+        pending_rotation=(int(x[S_PENDROT]), int(x[S_PENDROT + 1])),
+        sigma=x[S_SIGMA],
         q_sent=q_command,
     )
     return StepResult(
         state=state,
         q_command=q_command,
-        hand_in_sensor=Wrench(
-            out[r + R_HAND : r + R_HAND + 3], out[r + R_HAND + 3 : r + R_HAND + 6]
-        ),
+        hand_in_sensor=Wrench(out[r + R_HAND : r + R_HAND + 3], out[r + R_HAND + 3 : r + 6]),
         force_cmd_base=out[r + R_FORCE : r + R_FORCE + 3],
         moment_cmd_base=out[r + R_MOMENT : r + R_MOMENT + 3],
         twist=Twist(out[r + R_TWIST : r + R_TWIST + 3], out[r + R_TWIST + 3 : r + R_TWIST + 6]),
         axis=axis,
         rotation=rotation,
-        sigma_min=float(out[r + R_SIGMA]),
-        damping=float(out[r + R_DAMPING]),
-        speed_scale=float(out[r + R_SCALE]),
+        sigma_min=x[r + R_SIGMA],
+        damping=x[r + R_DAMPING],
+        speed_scale=x[r + R_SCALE],
     )
 
 
