@@ -211,3 +211,22 @@ def test_a_corrupt_row_is_named_by_its_row_in_the_whole_recording(tmp_path) -> N
     # numpy counts the body's rows from 0 (the whole body in one parse said the same)
     with pytest.raises(RecordingError, match=r"float64 at row 2498, column 1\.$"):
         read_recording(path)
+
+
+def test_a_recording_with_a_comment_line_streams_the_same(tmp_path, params) -> None:  # noqa: ANN001
+    # a line the parser skips: the second pass cannot count lines as rows, and parses again
+    path = _write(tmp_path / "recording.csv", _random_run(4321, seed=9), columns(7))
+    lines = path.read_text(encoding="utf-8").split("\n")
+    lines.insert(1000, "# a note")
+    path.write_text("\n".join(lines), encoding="utf-8")
+    summary = summarize_run(path, OUTCOME, RATE, params, chunk_rows=500)
+    expected = _expected(_whole(path, params))
+    np.testing.assert_equal({k: summary[k] for k in expected}, expected)
+
+
+def test_metadata_nested_too_deeply_is_one_line(tmp_path) -> None:  # noqa: ANN001
+    path = tmp_path / "recording.csv"
+    path.write_text("# hgcli-recording v1 " + "[" * 100_000 + "\nt\n1.0\n", encoding="utf-8")
+    with pytest.raises(RecordingError, match="corrupt recording metadata") as info:
+        read_recording(path)
+    assert "\n" not in str(info.value)
