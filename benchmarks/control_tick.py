@@ -139,21 +139,25 @@ def engines(kinematics, params, raw: Wrench, q: np.ndarray, n: int) -> None:
         "compiled": (laws["compiled"], kinematics.compute),
         "compiled, measured kinematics fused too": (laws["compiled"], fused_kinematics),
     }
-    tick_us = {name: [] for name in variants}
-    step_us = {name: [] for name in variants}
+    tick_us: dict[str, list[float]] = {name: [] for name in variants}
+    step_us: dict[str, list[float]] = {name: [] for name in variants}
+    cpu_us: dict[str, list[float]] = {name: [] for name in variants}
     block = 500
     for _ in range(max(1, n // block)):
         for name, (law, measured) in variants.items():
             for _ in range(block):
                 qm = q + rng.normal(0, 1e-5, q.size)
                 state = RobotState(0.0, qm, zeros, zeros)
+                c0 = time.thread_time_ns()
                 t0 = time.perf_counter_ns()
                 k = measured(qm)
                 t1 = time.perf_counter_ns()
                 law.step(state, k, sample)
                 t2 = time.perf_counter_ns()
+                c1 = time.thread_time_ns()
                 tick_us[name].append((t2 - t0) / 1e3)
                 step_us[name].append((t2 - t1) / 1e3)
+                cpu_us[name].append((c1 - c0) / 1e3)
     print("| engine | part | median [us] | p99 [us] | p99.9 [us] | max [us] |")
     print("|---|---|---|---|---|---|")
     for name in variants:
@@ -162,6 +166,8 @@ def engines(kinematics, params, raw: Wrench, q: np.ndarray, n: int) -> None:
                       np.array(step_us[name])))  # fmt: skip
         print(row(f"{name} | **whole tick** (kinematics at the measured joints + control law)",
                   np.array(tick_us[name])))  # fmt: skip
+        print(row(f"{name} | whole tick, this thread's CPU time (no time preempted)",
+                  np.array(cpu_us[name])))  # fmt: skip
     # what the compiled tick is made of
     kernel = compiled.fused_step(replace(params, engine="compiled"))
     st = laws["compiled"].state
@@ -187,12 +193,17 @@ def engines(kinematics, params, raw: Wrench, q: np.ndarray, n: int) -> None:
     ratio = np.median(tick_us["compiled"]) / np.median(tick_us["numpy"])
     step_ratio = np.median(step_us["compiled"]) / np.median(step_us["numpy"])
     fully = np.median(tick_us["compiled, measured kinematics fused too"])
+    cpu_ratio = np.median(cpu_us["compiled"]) / np.median(cpu_us["numpy"])
     print()
     print(
         f"- compiled / numpy, median whole tick: **{ratio:.2f}** "
         f"({np.median(tick_us['compiled']):.1f} / {np.median(tick_us['numpy']):.1f} us); "
         f"control law alone: **{step_ratio:.2f}**; with the measured kinematics fused too "
-        f"(not wired into the loop): {fully:.1f} us"
+        f"(not wired into the loop): {fully:.1f} us; CPU time, whole tick: **{cpu_ratio:.2f}**"
+    )
+    print(
+        "- wall time includes the time the thread waited for a core (the machine is shared); "
+        "CPU time (`time.thread_time_ns`, itself a system call of about 1 us) leaves it out"
     )
 
 
