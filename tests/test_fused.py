@@ -342,6 +342,10 @@ def test_compiled_snapshot_is_the_kinematics(kinematics) -> None:
         b = compiled.snapshot(T, J, q, kinematics.T_flange_tcp, kinematics.T_flange_sensor)
         for name in a.__dataclass_fields__:
             assert np.max(np.abs(getattr(a, name) - getattr(b, name))) <= TOL, name
+        # negative control: without the tool's offset the TCP is the flange's, not the tool's
+        c = compiled.snapshot(T, J, q, np.eye(4), kinematics.T_flange_sensor)
+        assert np.max(np.abs(c.p_base_tcp - a.p_base_tcp)) > 1e-3
+        assert np.max(np.abs(c.J_base_tcp - a.J_base_tcp)) > 1e-3
 
 
 @pytest.mark.parametrize(
