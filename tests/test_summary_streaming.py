@@ -190,7 +190,7 @@ def test_the_reader_streams_the_rows_read_recording_returns(tmp_path) -> None:  
 
 def test_summary_memory_does_not_follow_the_recordings_text(tmp_path, params) -> None:  # noqa: ANN001
     """20 000 rows (20 s at 1 kHz, 24 MB of text): the summary's peak of Python and numpy
-    allocations stays under 10 MB (measured: 4.4 MB; before streaming it read the whole
+    allocations stays under 10 MB (measured: 5.0 MB; before streaming it read the whole
     text and parsed it at once: 189 MB, 9.4 kB a row)."""
     n = 20_000
     path = _write(tmp_path / "recording.csv", _random_run(n, seed=1), columns(7))
