@@ -287,8 +287,12 @@ def summarize_run(
             t = chunk[:, cols.t]
             reported.update(t, chunk[:, cols.tcp_p], chunk[:, cols.tcp_q])
             motion.update(
-                t, chunk[:, cols.q_cmd], chunk[:, cols.twist], chunk[:, cols.axis],
-                chunk[:, cols.rotation], chunk[:, cols.sigma],
+                t,
+                chunk[:, cols.q_cmd],
+                chunk[:, cols.twist],
+                chunk[:, cols.axis],
+                chunk[:, cols.rotation],
+                chunk[:, cols.sigma],
             )
             compute_parts.append(chunk[:, cols.compute].copy())  # not a view of the chunk
             if has_truth:
