@@ -32,9 +32,8 @@ CACHE_ENV = "NUMBA_CACHE_DIR"
 
 _lock = threading.RLock()
 _kernels: Kernels | None = None
-_loading = threading.Event()
 
-__all__ = ["CACHE_ENV", "cache_dir", "fused_step", "kernels", "load_in_background", "snapshot"]
+__all__ = ["CACHE_ENV", "cache_dir", "fused_step", "kernels", "snapshot"]
 
 
 def cache_dir() -> Path:
@@ -101,20 +100,6 @@ def kernels() -> Kernels:
         _warm_up(_kernels)
         _kernels.__dict__["_warm"] = True
     return _kernels
-
-
-def load_in_background() -> None:
-    """Start :func:`kernels` on a daemon thread (a later call of it waits for that one)."""
-    if _kernels is None and not _loading.is_set():
-        _loading.set()
-        threading.Thread(target=_load_quietly, name="hgcli-compile", daemon=True).start()
-
-
-def _load_quietly() -> None:
-    try:
-        kernels()
-    except Exception:  # the caller's own kernels() call raises it again, on its thread
-        log.debug("loading the compiled step failed", exc_info=True)
 
 
 def _warm_up(k: Kernels, n: int = 7) -> None:

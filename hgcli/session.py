@@ -43,8 +43,7 @@ def control_params(
     """The pure control law's parameters from the validated configs.
 
     The joint arrays take their length from ``limits`` (one entry per joint of the robot).
-    With ``engine = "compiled"`` this also starts loading the compiled step
-    (:func:`prepare_engine`).
+    With ``engine = "compiled"`` this also loads the compiled step (:func:`prepare_engine`).
     """
     lim = cfg.limits
     axes = cfg.axes
@@ -105,17 +104,18 @@ def control_params(
 
 
 def prepare_engine() -> None:
-    """Start loading the compiled step (``hgcli.compiled``) on a thread of its own.
+    """Load the compiled step (``hgcli.compiled``) now, before any robot is opened.
 
-    Called when the parameters are made, before any robot is opened: the kernels are compiled
-    at the first run on a machine (some seconds) and loaded from the disk cache after (numba's
-    import and set-up, about a second on a loaded 2-core machine), while the rest of the run is
-    assembled. The control law waits for them when it is made (``loop.ControlLaw``), before
-    its first tick, so no tick waits for the compiler.
+    The kernels are compiled at the first run on a machine (a minute on a loaded 2-core
+    machine) and loaded from the disk cache after (numba's import and set-up, about a second
+    there); the control law is then made without waiting, and its first tick is not late.
+    Not on a thread of its own: the rest of start-up is Python too, and a thread that holds
+    the interpreter makes every file read of the main thread's imports wait for it (measured:
+    +5 s against +3.6 s loaded in line, at load 11).
     """
     from hgcli import compiled
 
-    compiled.load_in_background()
+    compiled.kernels()
 
 
 def joint_stiffness(cfg: GuideConfig, limits: JointLimits) -> np.ndarray:
