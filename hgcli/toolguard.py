@@ -101,7 +101,10 @@ class UnattendedSink:
         wd = guide.watchdog
         window = max(2, round(wd.unattended_window_s * guide.rate_hz))
         self.enabled = wd.unattended_min_std > 0.0
-        self.monitor = UnattendedMotion(1e-3 * wd.max_unattended_mm, window, wd.unattended_min_std)
+        self.monitor = UnattendedMotion(
+            1e-3 * wd.max_unattended_mm, window, wd.unattended_min_std,
+            rest_force=guide.translation.threshold,
+        )
 
     @property
     def reason(self) -> str | None:

@@ -5,13 +5,12 @@ the unattended-motion monitor must stop the run within ``watchdog.max_unattended
 braking after it). The negative control: the monitor's variability condition off, the same run
 sinks on past the limit.
 
-Measured (ideal arm, seed 0): the tool sinks 39.6 mm in the first second, while the hand
-force's spread over the 0.3 s window is 1.8-4.9 N (the heavy tool's own acceleration, which
-the monitor takes for a hand's variability and re-anchors on); then about 1.2 mm/s under a
-steady force (spread 0.09 N). With the default 50 mm it had sunk 62 mm after 20 s and was never
-stopped; with a 20 mm limit it had sunk 48 mm after 4 s. The monitor (hgcli/core/toolcheck.py)
-needs to tell the tool's own acceleration from a hand's; until it does, this test fails as
-expected (strict: it reports when it passes).
+Measured (ideal arm, seed 0): the tool sinks 39.6 mm in the first second while the hand
+force's spread over the 0.3 s window is 1.8-4.9 N (the heavy tool shaking as it sinks), enough
+to pass for a hand's variability; a monitor that looked only at the spread re-anchored on it
+and let the tool sink 48 mm past a 20 mm limit in 4 s. Now a hand must also have been off once
+(the force below the dead-band: a hand takes hold of a tool at rest) before any variability
+moves the anchor: the run stops at 20.0 mm (the negative control, the monitor off: 47.8 mm).
 """
 
 from __future__ import annotations
@@ -46,11 +45,6 @@ def _sink(out: Path, min_std: float | None) -> tuple[dict, float, float]:
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    reason="the sink's own acceleration re-anchors the monitor: "
-    "48 mm in 4 s without a stop (see the module docstring)",
-)
 def test_a_wrong_tool_file_sinks_and_stops_within_the_distance(tmp_path: Path) -> None:
     summary, moved, down = _sink(tmp_path / "on", None)
     print(f"wrong tool: {summary['reason']}; moved {moved:.1f} mm (down {down:.1f} mm)")

@@ -94,3 +94,28 @@ def test_switched_off_by_a_zero_std_never_trips() -> None:
     # negative control: without the variability condition a steady wrench is taken for a hand
     m = UnattendedMotion(max_distance=0.05, window=300, min_std=0.0)
     assert steady_motion(m, np.array([0.0, 0.0, -15.0]), 0.06, 2000) is None
+
+
+def test_a_force_there_from_the_start_never_passes_for_a_hand() -> None:
+    # The uncompensated weight of a wrong tool: 17.6 N from the first tick, shaking by newtons
+    # as the tool sinks. A hand's push starts from nothing: until the force has been below the
+    # dead-band once, no variability moves the anchor. Negative control: without the rule
+    # the shaking re-anchors the monitor and it never trips.
+    def sink(monitor: UnattendedMotion) -> float | None:
+        rng = np.random.default_rng(0)
+        for k in range(3000):
+            z = -0.02 * k * 1e-3
+            force = np.array([0.0, 0.0, -17.6]) + rng.normal(0.0, 1.5, 3)
+            if monitor.update(force, np.array([0.0, 0.0, z])):
+                return -z
+        return None
+
+    moved = sink(UnattendedMotion(max_distance=0.02, window=300, min_std=0.15, rest_force=3.0))
+    assert moved is not None and 0.02 < moved <= 0.02 + 0.02e-3 + 1e-12
+    assert sink(UnattendedMotion(max_distance=0.02, window=300, min_std=0.15)) is None
+
+
+def test_a_hand_that_takes_hold_of_a_tool_at_rest_moves_the_anchor() -> None:
+    m = UnattendedMotion(max_distance=0.05, window=300, min_std=0.15, rest_force=3.0)
+    m.update(np.zeros(3), np.zeros(3))  # hands off first
+    assert steady_motion(m, np.array([0.0, 0.0, -15.0]), 0.06, 2000, tremor=0.5) is None

@@ -129,13 +129,24 @@ class UnattendedMotion:
     Once the tool is farther than ``max_distance`` from the anchor, :attr:`reason` names it.
     A human hand's tremor (8-12 Hz, about 0.5 N) is many times a flange sensor's noise (0.03
     to 0.05 N).
+
+    With ``rest_force`` [N] (the translation dead-band), a hand must also have been *off*:
+    the anchor moves only after the force has been below ``rest_force`` at least once. A hand
+    takes hold of a tool at rest, so its push starts from nothing; the weight a wrong tool file
+    leaves uncompensated is there from the first tick, and the tool's own shaking while it
+    sinks (newtons, 0-40 Hz, measured) varies like a hand. Without this, a wrong tool with the
+    tool check overridden re-anchored on that shaking and sank 48 mm past a 20 mm limit.
     """
 
-    def __init__(self, max_distance: float, window: int, min_std: float) -> None:
+    def __init__(
+        self, max_distance: float, window: int, min_std: float, rest_force: float | None = None
+    ) -> None:
         if window < 2:
             raise ValueError("window must be at least 2 ticks")
         self.max_distance = max_distance
         self.min_std = min_std
+        self.rest_force = rest_force
+        self._hands_off_seen = rest_force is None
         self._forces: deque[Array] = deque(maxlen=window)
         self._anchor: Array | None = None
         self.reason: str | None = None
@@ -144,24 +155,37 @@ class UnattendedMotion:
     def update(self, hand_force: Array, p_tcp: Array) -> str | None:
         """One tick; returns the reason once tripped (and keeps it), else None."""
         p = np.asarray(p_tcp, dtype=float)
-        self._forces.append(np.asarray(hand_force, dtype=float))
+        force = np.asarray(hand_force, dtype=float)
+        self._forces.append(force)
+        if not self._hands_off_seen and self.rest_force is not None:
+            self._hands_off_seen = bool(np.linalg.norm(force) < self.rest_force)
         if self._anchor is None:
             self._anchor = p.copy()
         self.distance = float(np.linalg.norm(p - self._anchor))
         if len(self._forces) < (self._forces.maxlen or 0):
             return None  # not a window yet: no evidence either way, the anchor stays
         std = float(np.linalg.norm(np.std(np.asarray(self._forces), axis=0)))
-        if std >= self.min_std:
+        if std >= self.min_std and self._hands_off_seen:
             self._anchor = p.copy()
             self.distance = 0.0
         if self.reason is None and self.distance > self.max_distance:
             mean = float(np.linalg.norm(np.mean(np.asarray(self._forces), axis=0)))
+            if self._hands_off_seen:
+                why = (
+                    f"under a steady {mean:.2f} N hand force (std {std:.3f} N, below "
+                    f"{self.min_std:g} N: no hand varies this little)"
+                )
+            else:
+                why = (
+                    f"under a {mean:.2f} N hand force that was never below "
+                    f"{self.rest_force:g} N since the start (no hand took hold of a tool "
+                    "at rest)"
+                )
             self.reason = (
                 f"unattended motion: the tool moved {1e3 * self.distance:.1f} mm (limit "
-                f"{1e3 * self.max_distance:g} mm) under a steady {mean:.2f} N hand force "
-                f"(std {std:.3f} N, below {self.min_std:g} N: no hand varies this little); "
-                "a tool file that does not match the tool, or a drifted sensor bias: run "
-                "hg calibrate --bias-only (the bias) or hg calibrate (the tool)"
+                f"{1e3 * self.max_distance:g} mm) {why}; a tool file that does not match the "
+                "tool, or a drifted sensor bias: run hg calibrate --bias-only (the bias) or "
+                "hg calibrate (the tool)"
             )
         return self.reason
 
