@@ -1,0 +1,119 @@
+"""Rotation on the faithful twin, by the simulation's truth: a push off the grip point is not a
+twist, a deliberate twist still starts at once, and a bent tool's spin stays a spin.
+
+Each figure is the truth (the physics' TCP), not the robot's reading; each test has a negative
+control that switches the feature off and fails the same assertion.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hgcli.core.spatial import quat_wxyz_to_matrix, rotation_angle
+from hgcli.recording import Recording
+from tests.sim_runs import guide
+
+pytestmark = pytest.mark.slow
+
+REALISTIC = {"profile": "realistic"}
+#: The realistic hand (hg_sim.hand.HandConfig.REALISTIC) with the contact point moved.
+HAND = """
+[hand]
+model = "compliant"
+contact_offset = {offset}
+wander = 0.005
+involuntary_moment = 0.2
+tremor_band = [8.0, 12.0]
+"""
+
+
+def _scenario(tmp_path: Path, base: str, replace: dict[str, str], hand: str = "") -> str:
+    text = (Path("configs/scenarios") / f"{base}.toml").read_text(encoding="utf-8")
+    for old, new in replace.items():
+        assert old in text, old
+        text = text.replace(old, new)
+    path = tmp_path / f"{base}-variant.toml"
+    path.write_text(text + hand, encoding="utf-8")
+    return str(path)
+
+
+def _true_rotation_deg(rec: Recording, mask: np.ndarray | None = None) -> np.ndarray:
+    """The true tool rotation from the start [deg], per row (or the rows of ``mask``)."""
+    q = rec.true_tcp_quaternion if mask is None else rec.true_tcp_quaternion[mask]
+    R0 = quat_wxyz_to_matrix(rec.true_tcp_quaternion[0])
+    return np.degrees([rotation_angle(R0.T @ quat_wxyz_to_matrix(x)) for x in q])
+
+
+def _axis_swing_deg(rec: Recording) -> float:
+    """How far the true tool axis (TCP z) leaves its start direction [deg]."""
+    z0 = quat_wxyz_to_matrix(rec.true_tcp_quaternion[0])[:, 2]
+    z = np.array([quat_wxyz_to_matrix(x)[:, 2] for x in rec.true_tcp_quaternion[::5]])
+    return float(np.degrees(np.arccos(np.clip(z @ z0, -1.0, 1.0))).max())
+
+
+def test_a_push_three_centimetres_off_the_grip_does_not_tilt_the_tool(tmp_path: Path) -> None:
+    scenario = _scenario(tmp_path, "paper", {}, HAND.format(offset=0.03))
+    summary, rec = guide(tmp_path / "now", scenario=scenario, robot_options=REALISTIC)
+    assert summary["reason"] == "scenario complete"
+    rotation = _true_rotation_deg(rec).max()
+    assert rotation < 0.15, rotation  # measured 0.075 deg
+    # Negative control: the paper's fixed rotation dead-band reads the 0.45 N·m of the
+    # off-centre push as a twist (measured 0.82 deg).
+    _, before = guide(
+        tmp_path / "fixed",
+        scenario=scenario,
+        robot_options=REALISTIC,
+        guide_overrides={"rotation": {"grip_uncertainty": 0.0}},
+    )
+    assert _true_rotation_deg(before).max() > 0.4
+
+
+def _rotation_start_s(rec: Recording, level: float) -> tuple[float, float]:
+    """When the true hand moment first reaches ``level`` [N·m], and when the tool has turned
+    by 0.5 deg [s]: a deliberate rotation, not the elastic give of the wrist (under 0.07 deg)."""
+    moment = np.linalg.norm(rec.true_hand_wrench_base[:, 3:], axis=1)
+    reached = rec.time[np.argmax(moment >= level)]
+    turned = _true_rotation_deg(rec) > 0.5
+    return float(reached), float(rec.time[np.argmax(turned)]) if turned.any() else np.inf
+
+
+def test_a_deliberate_twist_starts_within_a_third_of_a_second(tmp_path: Path) -> None:
+    # A 0.8 N·m twist about the tool axis, applied within 0.1 s, with the realistic hand.
+    scenario = _scenario(
+        tmp_path, "spin", {"magnitude = 1.5": "magnitude = 0.8", "onset = 0.5": "onset = 0.1"}
+    )
+    summary, rec = guide(tmp_path / "now", scenario=scenario, robot_options=REALISTIC, duration=2.5)
+    reached, turned = _rotation_start_s(rec, 0.75)
+    assert turned - reached < 0.3, (reached, turned)  # measured 0.053 s
+    # Negative control: a rotation dead-band of 1 N·m never lets the 0.8 N·m twist through.
+    _, deaf = guide(
+        tmp_path / "deaf",
+        scenario=scenario,
+        robot_options=REALISTIC,
+        duration=2.5,
+        guide_overrides={"rotation": {"threshold": 1.0}},
+    )
+    reached, turned = _rotation_start_s(deaf, 0.75)
+    assert turned - reached > 0.3
+
+
+def test_a_bent_tools_spin_keeps_its_axis(tmp_path: Path) -> None:
+    # The bent tool: TCP z along the flange x, 10 cm out; a 60 deg spin about that axis.
+    scenario = _scenario(tmp_path, "spin", {"target = 90.0": "target = 60.0"})
+    summary, rec = guide(
+        tmp_path / "bent", scenario=scenario, tool=str(BENT_TOOL), robot_options=REALISTIC
+    )
+    assert summary["reason"] == "scenario complete"
+    spun = _true_rotation_deg(rec).max()
+    assert spun > 40.0, spun
+    swing = _axis_swing_deg(rec)
+    assert swing < 0.4, swing  # measured 0.21 deg (the target, 0.05 deg, is not met yet)
+    # The negative control of the split about the tool's axis is the unit test
+    # tests/test_true_precision.py::test_a_bent_tools_spin_is_a_spin_about_its_axis (about the
+    # sensor's z the spin reads as a tilt: about 9 deg of swing on the ideal arm).
+
+
+BENT_TOOL = Path(__file__).parent / "data" / "tool_bent.toml"
