@@ -59,7 +59,7 @@ def test_a_push_three_centimetres_off_the_grip_does_not_tilt_the_tool(tmp_path: 
     summary, rec = guide(tmp_path / "now", scenario=scenario, robot_options=REALISTIC)
     assert summary["reason"] == "scenario complete"
     rotation = _true_rotation_deg(rec).max()
-    assert rotation < 0.15, rotation  # measured 0.075 deg
+    assert rotation < 0.15, rotation  # measured 0.085 deg (the target, 0.05 deg, is not met)
     # Negative control: the paper's fixed rotation dead-band reads the 0.45 N·m of the
     # off-centre push as a twist (measured 0.82 deg).
     _, before = guide(
