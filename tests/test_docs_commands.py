@@ -79,6 +79,8 @@ SLOW = {
     "hg guide --tool my-tool.toml",  # needs the tool file of the calibration before
     "hg calibrate --robot sim --wrench netft-sim",
     "hg evaluate sweep baseline -o runs/sweep-baseline",
+    "hg calibrate --joint-stiffness -R profile=realistic -R twin.fixture=true --out "
+    "runs/stiffness",
 }
 
 
