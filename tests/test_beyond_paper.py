@@ -174,10 +174,14 @@ def test_sigterm_holds_and_keeps_a_readable_recording(tmp_path: Path) -> None:
         text=True,
         env={**os.environ, "PYTHONUNBUFFERED": "1"},
     )
-    deadline = time.monotonic() + 120
-    while not (tmp_path / "recording.csv").exists() and time.monotonic() < deadline:
+    # Guiding, not starting: the recording has rows (its first block, 250 ticks, is written).
+    deadline = time.monotonic() + 300
+    path = tmp_path / "recording.csv"
+    while time.monotonic() < deadline and not (
+        path.exists() and path.read_text(encoding="utf-8").count("\n") > 100
+    ):
         time.sleep(0.2)
-    time.sleep(2.0)
+    time.sleep(1.0)
     proc.send_signal(signal.SIGTERM)
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err  # interrupted, after the hold and the flush
