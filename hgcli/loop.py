@@ -200,10 +200,13 @@ class RunOutcome:
     interrupted: bool = False  # Ctrl-C or SIGTERM ended it
 
 
-
 @contextlib.contextmanager
-def _frozen_heap() -> Iterator[None]:
-    """Collect once and freeze everything alive, for the duration of the run (see run())."""
+def frozen_heap() -> Iterator[None]:
+    """Collect once and freeze everything alive, for the duration of the block (see run()).
+
+    Also used around a whole session (``hgcli.calibration.run``): entered before the robot is
+    opened, the collection there finds the process's heap still small to walk, and the one
+    that run() makes before its first tick then finds it frozen and takes microseconds."""
     gc.collect()
     gc.freeze()
     try:
@@ -229,7 +232,7 @@ def sigterm_stops() -> Iterator[None]:
         signal.signal(signal.SIGTERM, previous)
 
 
-@_frozen_heap()
+@frozen_heap()
 def run(
     robot: RobotDriver,
     source: WrenchSource,

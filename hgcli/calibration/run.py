@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import contextlib
 import datetime as _dt
-import gc
 import json
 import logging
 import os
@@ -23,7 +22,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from hgcli import session
+from hgcli import loop, session
 from hgcli.config import ToolConfig
 from hgcli.core import payload
 from hgcli.errors import ConfigError
@@ -154,7 +153,7 @@ def _calibrate(req: CalibrateRequest) -> CalibrationOutcome:
     req.joint_names = robot.robot_model.joint_names
     separate = req.plan_in_worker if req.plan_in_worker is not None else sets_its_pace(robot)
     with planner.PosePlanner(req.tool, robot.model_path, separate, kinematics) as plan, \
-            _frozen_heap(), robot, source:
+            loop.frozen_heap(), robot, source:
         source.bind(robot)
         state = robot.read()
         q_start = state.q if state.q_commanded is None else state.q_commanded
@@ -206,22 +205,6 @@ def _switch_interval(seconds: float) -> Iterator[None]:
         yield
     finally:
         sys.setswitchinterval(before)
-
-
-@contextlib.contextmanager
-def _frozen_heap() -> Iterator[None]:
-    """Collect once before the robot is opened and freeze everything alive until it is closed.
-
-    A full collection walks every object of the process (about 10 ms with the kinematics
-    loaded); the control loop makes one before its first tick (:func:`hgcli.loop.run`), while
-    the robot holds. Done here, before the session is opened, that one finds the heap frozen
-    and takes microseconds, so it does not stall the thread that answers the controller."""
-    gc.collect()
-    gc.freeze()
-    try:
-        yield
-    finally:
-        gc.unfreeze()
 
 
 IDENTIFIED = {"wrench": "mass, com, force_bias, torque_bias", "joint": "mass, com",
