@@ -125,6 +125,12 @@ class ToolConfig(Strict):
     sensor: Pose = Pose()
     tcp: Pose = Pose(position=[0.0, 0.0, 0.1])
     grip: Vec3 = Field(default=[0.0, 0.0, 0.05], description="grip point in the flange frame [m]")
+    joint_torque_bias: list[float] | None = Field(
+        None, min_length=1, max_length=16,
+        description="offsets of the robot's external joint torques with this tool, one per "
+                    "joint [N·m]; identified by hg calibrate --wrench joint-torque and "
+                    "subtracted by the joint-torque source",
+    )
     calibration: dict[str, Any] | None = None
 
     @field_validator("inertia")

@@ -47,6 +47,13 @@ class GuideRequest:
     status: Any = None  # a terminal stream for the live status line (hgcli.status), or None
 
 
+def calibrate_command(robot: str, wrench: str) -> str:
+    """The `hg calibrate` command line for the run's robot and wrench source (what the tool
+    check's advice names)."""
+    return ("hg calibrate" + (f" --robot {robot}" if robot != "sim" else "")
+            + (f" --wrench {wrench}" if wrench != "ft" else ""))
+
+
 def run_guide(req: GuideRequest) -> dict[str, Any]:
     """:func:`_run_guide` holding the run folder (``hgcli.runlock``): a second run into the
     same ``--out`` is refused with one line naming the first."""
@@ -129,7 +136,8 @@ def _run_guide(req: GuideRequest) -> dict[str, Any]:
 
             if req.tool_check:
                 check = toolguard.pre_check(
-                    robot, source, kinematics, make_law, req.guide, watchdog, joints
+                    robot, source, kinematics, make_law, req.guide, watchdog, joints,
+                    calibrate=calibrate_command(req.robot, req.wrench),
                 )
                 if not check.ok:
                     raise toolguard.ToolMismatchError(tool_info["file"] or req.tool.name, check)

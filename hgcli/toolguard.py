@@ -71,9 +71,11 @@ def pre_check(
     guide: GuideConfig,
     watchdog: loop.Watchdog,
     joints: Callable[[RobotState], np.ndarray] | None = None,
+    calibrate: str = "hg calibrate",
 ) -> RestCheck:
     """Hold the start pose for :data:`PRE_CHECK_S` through the loop and check the compensated
-    wrench at rest (:func:`hgcli.core.toolcheck.check_at_rest`).
+    wrench at rest (:func:`hgcli.core.toolcheck.check_at_rest`; ``calibrate`` is the command
+    its advice names).
 
     Raises:
         PreCheckFailedError: the loop failed while holding (the robot holds).
@@ -90,6 +92,7 @@ def pre_check(
         guide.translation.threshold,
         guide.rotation.threshold,
         gravity_dir=holder.gravity_in_sensor,
+        calibrate=calibrate,
     )
 
 

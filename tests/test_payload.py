@@ -246,3 +246,37 @@ def test_bias_only_from_one_and_two_poses() -> None:
     # A wrong mass shows as disagreement between the two poses.
     wrong = payload.estimate_bias(g, w, MASS + 0.1, COM, [0.01] * 3 + [0.001] * 3)
     assert np.max(wrong.residual_rms[:3]) > 0.1
+
+
+# -- joint offsets only ---------------------------------------------------------------------------
+def test_joint_bias_by_hand_one_pose() -> None:
+    # One joint, a vertical arm of 0.5 m: the sensor at its end, gravity -z, the tool's weight
+    # pulls along -z at a centre of mass 0.1 m out along the sensor's x (= base x). Torque about
+    # the base y axis of the joint: r x F with r = (0.6, 0, 0), F = (0, 0, -m g): tau_y = 0.6 m g.
+    # The Jacobian column of a y-axis joint at the sensor, 0.5 m along x: v = y x (0.5, 0, 0)
+    # = (0, 0, -0.5), w = (0, 1, 0).
+    J = np.array([[0.0], [0.0], [-0.5], [0.0], [1.0], [0.0]])
+    m, c = 2.0, np.array([0.1, 0.0, 0.0])
+    g = -STANDARD_GRAVITY[2]  # 9.81
+    weight = 0.6 * m * g  # what the joint carries: 11.772 N·m
+    est = payload.estimate_joint_bias(J[None], np.eye(3)[None], np.array([[weight + 0.25]]),
+                                      m, c, [0.01])
+    assert est.joint_offsets == pytest.approx([0.25], abs=1e-12)
+    assert est.residual_rms == pytest.approx([0.0], abs=1e-12)
+
+
+@given(st.integers(0, 2**32 - 1), st.integers(1, 6))
+def test_joint_bias_recovers_any_offsets_and_shows_a_wrong_mass(seed: int, poses: int) -> None:
+    rng = np.random.default_rng(seed)
+    J, R = fake_jacobians(poses, rng), random_rotations(poses, rng)
+    offsets = rng.normal(size=7) * 0.5
+    tau = joint_torques(J, R, offsets)
+    est = payload.estimate_joint_bias(J, R, tau, MASS, COM, np.full(7, 0.01))
+    np.testing.assert_allclose(est.joint_offsets, offsets, atol=1e-9)
+    np.testing.assert_allclose(est.joint_offsets_std, 0.01 / np.sqrt(poses))
+    # The identified offsets make the full joint model exact in every pose.
+    phi = np.concatenate([[MASS], MASS * COM, est.joint_offsets])
+    np.testing.assert_allclose(payload.stack_joint_regressor(J, R) @ phi, tau.ravel(), atol=1e-9)
+    if poses > 1:  # a wrong mass leaves the poses disagreeing (negative control)
+        wrong = payload.estimate_joint_bias(J, R, tau, MASS + 0.2, COM, np.full(7, 0.01))
+        assert np.max(wrong.residual_rms) > 1e-3

@@ -208,3 +208,35 @@ def test_the_right_tool_starts_every_time(tmp_path: Path) -> None:
         if code != 0:
             refused.append(seed)
     assert refused == []
+
+
+def _guide_joint_torque(out: Path, seed: int, tool: Path | None = None) -> int:
+    args = ["guide", "--wrench", "joint-torque", "--operator", "hands-off", "--duration",
+            "0.05", "--rerun", "off", "--robot-option", "profile=realistic", "--seed", str(seed),
+            "--out", str(out)]
+    return main(args + (["--tool", str(tool)] if tool is not None else []))
+
+
+@pytest.mark.slow
+def test_the_right_tool_starts_every_time_on_joint_torques(tmp_path: Path) -> None:
+    """The joint-torque estimate's offsets (the twin draws 0.2 N·m per joint and 2 % link-mass
+    errors) reach 0.92 N·m at the TCP on seed 2: beyond the check's 0.8 N·m. Identified by
+    ``hg calibrate --bias-only --wrench joint-torque`` (the tool file's ``joint_torque_bias``),
+    no seed of 20 is refused."""
+    assert _guide_joint_torque(tmp_path / "uncalibrated", 2) == 2  # negative control
+    refused, rest = [], []
+    for seed in range(20):
+        cal = tmp_path / f"cal{seed}"
+        assert main(["calibrate", "--wrench", "joint-torque", "--bias-only", "--robot-option",
+                     "profile=realistic", "--seed", str(seed), "--out", str(cal)]) == 0
+        out = tmp_path / f"s{seed}"
+        if _guide_joint_torque(out, seed, cal / "tool.toml") != 0:
+            refused.append(seed)
+            continue
+        check = json.loads((out / "summary.json").read_text())["tool_check"]
+        rest.append((check["force_N"], check["torque_Nm"]))
+    forces, torques = np.array(rest).T
+    print(f"joint-torque rest wrench with identified offsets, 20 seeds: {forces.min():.2f} to "
+          f"{forces.max():.2f} N, {torques.min():.3f} to {torques.max():.3f} N·m")
+    assert refused == []
+    assert torques.max() < 0.4  # half the 0.8 N·m limit

@@ -219,3 +219,35 @@ def fit_bias(measurements: Sequence[PoseMeasurement], mass: float, com_in_sensor
                          hint="the poses disagree: the known mass or centre of mass is out of "
                               "date (run a full calibration), or the tool was touched or moving")
     return est
+
+
+def fit_joint_bias(measurements: Sequence[PoseMeasurement], mass: float, com_in_sensor: Array,
+                   limits: AcceptanceLimits,
+                   joint_names: Sequence[str] = ()) -> payload.JointBiasEstimate:
+    """The joints' torque offsets with the mass and centre of mass known (``--bias-only`` on
+    the joint-torque source), checked: with two poses or more, the per-pose estimates must
+    agree.
+
+    Raises:
+        NotAtRestError, ResidualError (the known mass or centre of mass is wrong, or touched).
+    """
+    check_rest(measurements, limits, wrench=False)
+    sigma = joint_sigma(measurements)
+    est = payload.estimate_joint_bias(
+        np.array([m.J_base_sensor for m in measurements]),
+        np.array([m.R_base_sensor for m in measurements]),
+        np.array([m.tau_mean for m in measurements]), mass,
+        np.asarray(com_in_sensor, dtype=float), sigma)
+    if len(measurements) > 1:
+        n = est.joint_offsets.size
+        names = list(joint_names) or [f"J{i + 1}" for i in range(n)]
+        per_pose = np.array([m.tau_mean for m in measurements]) - est.joint_offsets
+        per_pose -= np.array([
+            payload.joint_regressor(m.J_base_sensor, m.R_base_sensor)[:, :4]
+            @ np.concatenate([[mass], mass * np.asarray(com_in_sensor, dtype=float)])
+            for m in measurements])
+        _check_residuals(per_pose, sigma, np.full(n, limits.joint_floor), names, ["N·m"] * n,
+                         [m.label for m in measurements], limits,
+                         hint="the poses disagree: the known mass or centre of mass is out of "
+                              "date (run a full calibration), or the tool was touched or moving")
+    return est

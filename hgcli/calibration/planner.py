@@ -57,7 +57,7 @@ def plan_and_check(
 
     planned = poses.plan_poses(pose_set, kinematics, q_start, limits, margin_rad, strict=strict)
     g = np.array([p.gravity_in_sensor for p in planned]).reshape(-1, 3)
-    if kind == "bias":
+    if kind in ("bias", "joint-bias"):
         if not planned:
             raise UnreachablePoseError("bias pose set", "no pose is reachable")
         return planned

@@ -11,7 +11,8 @@ from hgcli.core import payload
 
 from .procedure import PoseMeasurement
 
-Estimate = payload.PayloadEstimate | payload.JointPayloadEstimate | payload.BiasEstimate
+Estimate = (payload.PayloadEstimate | payload.JointPayloadEstimate | payload.BiasEstimate
+            | payload.JointBiasEstimate)
 
 
 def _list(v: Any) -> list[float]:
@@ -29,7 +30,7 @@ def estimate_dict(est: Estimate, joint_names: Sequence[str] = ()) -> dict[str, A
         d.update(force_bias_N=_list(est.force_bias), force_bias_std_N=_list(est.force_bias_std),
                  torque_bias_Nm=_list(est.torque_bias),
                  torque_bias_std_Nm=_list(est.torque_bias_std))
-    if isinstance(est, payload.JointPayloadEstimate):
+    if isinstance(est, payload.JointPayloadEstimate | payload.JointBiasEstimate):
         d.update(joint_offsets_Nm=_list(est.joint_offsets),
                  joint_offsets_std_Nm=_list(est.joint_offsets_std))
         n = len(est.residual_rms)
@@ -38,7 +39,7 @@ def estimate_dict(est: Estimate, joint_names: Sequence[str] = ()) -> dict[str, A
         axes = payload.WRENCH_AXES
     d["residual_rms"] = {a: float(v) for a, v in zip(axes, est.residual_rms, strict=True)}
     d["residual_sigma"] = {a: float(v) for a, v in zip(axes, est.residual_sigma, strict=True)}
-    if not isinstance(est, payload.BiasEstimate):
+    if not isinstance(est, payload.BiasEstimate | payload.JointBiasEstimate):
         d["condition_number"] = float(est.condition_number)
         d["rank"] = int(est.rank)
     d["poses"] = int(est.n_poses)
@@ -72,7 +73,8 @@ def format_report(report: dict[str, Any]) -> str:
     kind = report["model"]
     titles = {"wrench": "wrench-space model, 10 parameters",
               "joint": "joint-space model, mass + centre of mass + 7 joint offsets",
-              "bias": "bias only, mass and centre of mass known"}
+              "bias": "bias only, mass and centre of mass known",
+              "joint-bias": "joint offsets only, mass and centre of mass known"}
     lines = [f"calibrated tool {report['tool_name']!r} from {e['poses']} poses, wrench source "
              f"{report['wrench']} ({titles[kind]})"]
     if "mass_kg" in e:
@@ -89,7 +91,7 @@ def format_report(report: dict[str, Any]) -> str:
                      f"{_std(e['joint_offsets_std_Nm'], 1, 3)} N·m")
     rms, sig = e["residual_rms"], e["residual_sigma"]
     worst = max(sig.values())
-    if kind == "joint":
+    if kind in ("joint", "joint-bias"):
         res = "  ".join(f"{a} {v * 1e3:.2f}" for a, v in rms.items()) + " mN·m"
     else:
         res = ("  ".join(f"{a} {rms[a] * 1e3:.2f}" for a in payload.WRENCH_AXES[:3]) + " mN;  "

@@ -110,9 +110,10 @@ def sets_its_pace(robot: RobotDriver) -> bool:
         RobotDriver.probe_period, "__func__", None)
 
 
-def model_for(req: CalibrateRequest) -> Literal["wrench", "joint", "bias"]:
+def model_for(req: CalibrateRequest) -> Literal["wrench", "joint", "bias", "joint-bias"]:
     if req.bias_only:
-        return "bias"
+        joint = req.model == "joint" or (req.model == "auto" and req.wrench == "joint-torque")
+        return "joint-bias" if joint else "bias"
     if req.model == "auto":
         return "joint" if req.wrench == "joint-torque" else "wrench"
     return req.model
@@ -142,7 +143,8 @@ def run_calibrate(req: CalibrateRequest) -> CalibrationOutcome:
 def _calibrate(req: CalibrateRequest) -> CalibrationOutcome:
     kind = model_for(req)
     pose_set = (poses.load_pose_file(req.pose_file) if req.pose_file is not None
-                else poses.bias_pose_file() if kind == "bias" else poses.default_pose_file())
+                else poses.bias_pose_file() if kind in ("bias", "joint-bias")
+                else poses.default_pose_file())
     context = PluginContext(tool=req.tool, period=req.period, seed=req.seed,
                             scenario=req.scenario, output_dir=None)
     plugins = session.make_plugins(req.robot, req.wrench, context, req.robot_options,
@@ -180,7 +182,7 @@ def _calibrate(req: CalibrateRequest) -> CalibrationOutcome:
     text = report.format_report(rep)
     _write(req, tool, destination, rep, text)
     if req.viz is not None:
-        if kind != "joint":
+        if kind in ("wrench", "bias"):
             res = np.array([m.wrench_mean for m in measurements]) - payload.tool_wrench_in_sensor(
                 np.array([m.gravity_in_sensor for m in measurements]), tool.mass,
                 np.asarray(tool.com), np.asarray(tool.force_bias), np.asarray(tool.torque_bias))
@@ -207,8 +209,9 @@ def _switch_interval(seconds: float) -> Iterator[None]:
         sys.setswitchinterval(before)
 
 
-IDENTIFIED = {"wrench": "mass, com, force_bias, torque_bias", "joint": "mass, com",
-              "bias": "force_bias, torque_bias"}
+IDENTIFIED = {"wrench": "mass, com, force_bias, torque_bias",
+              "joint": "mass, com, joint_torque_bias", "bias": "force_bias, torque_bias",
+              "joint-bias": "joint_torque_bias"}
 
 
 def _report(req: CalibrateRequest, kind: str, estimate: report.Estimate,
@@ -260,10 +263,16 @@ def _fit(kind: str, measurements: list[procedure.PoseMeasurement],
         bias = fit.fit_bias(measurements, req.tool.mass, np.asarray(req.tool.com), req.limits)
         return req.tool.model_copy(update={"force_bias": bias.force_bias.tolist(),
                                            "torque_bias": bias.torque_bias.tolist()}), bias
+    if kind == "joint-bias":
+        offsets = fit.fit_joint_bias(measurements, req.tool.mass, np.asarray(req.tool.com),
+                                     req.limits, req.joint_names)
+        return req.tool.model_copy(
+            update={"joint_torque_bias": offsets.joint_offsets.tolist()}), offsets
     if kind == "joint":
         joint = fit.fit_joint(measurements, req.limits, req.joint_names)
         est: report.Estimate = joint
-        update: dict[str, Any] = {"mass": joint.mass, "com": joint.com_in_sensor.tolist()}
+        update: dict[str, Any] = {"mass": joint.mass, "com": joint.com_in_sensor.tolist(),
+                                  "joint_torque_bias": joint.joint_offsets.tolist()}
     else:
         wrench = fit.fit_wrench(measurements, req.limits)
         est = wrench
@@ -285,13 +294,17 @@ def _calibration_record(tool: ToolConfig, kind: str, rep: dict[str, Any]) -> dic
         record.update(bias_date=rep["created"], bias_poses=e["poses"],
                       force_bias_std=e["force_bias_std_N"], torque_bias_std=e["torque_bias_std_Nm"])
         return record
+    if kind == "joint-bias":
+        record.update(bias_date=rep["created"], bias_poses=e["poses"],
+                      joint_torque_bias_std=e["joint_offsets_std_Nm"])
+        return record
     record = {"date": rep["created"], "model": kind, **common, "mass_std": e["mass_std_kg"],
               "com_std": e["com_std_m"], "condition_number": e["condition_number"],
               "residual_rms": list(e["residual_rms"].values())}
     if kind == "wrench":
         record.update(force_bias_std=e["force_bias_std_N"], torque_bias_std=e["torque_bias_std_Nm"])
     else:
-        record.update(joint_offsets=e["joint_offsets_Nm"])
+        record.update(joint_torque_bias_std=e["joint_offsets_std_Nm"])
     return record
 
 

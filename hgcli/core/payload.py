@@ -385,6 +385,60 @@ def identify_joint_model(
     )
 
 
+@dataclass(frozen=True)
+class JointBiasEstimate:
+    """The joints' torque offsets re-estimated with the tool's mass and centre of mass known.
+
+    Attributes:
+        joint_offsets: one offset per joint [N·m]; joint_offsets_std their standard deviations.
+        residual_rms: spread of the per-pose estimates around their mean, per joint (zero with
+            one pose); residual_sigma: over the measurement sigma.
+        n_poses: poses used.
+    """
+
+    joint_offsets: Array
+    joint_offsets_std: Array
+    residual_rms: Array
+    residual_sigma: Array
+    n_poses: int
+
+
+def estimate_joint_bias(
+    J_base_sensor: Array,
+    R_base_sensor: Array,
+    tau_external: Array,
+    mass: float,
+    com_in_sensor: Array,
+    sigma: Array,
+    gravity_in_base: Array = STANDARD_GRAVITY,
+) -> JointBiasEstimate:
+    """tau_offset = tau_ext - Y_tool [m, m c] per pose (:func:`joint_regressor`), weighted
+    mean over one or more poses: one pose determines all n offsets.
+
+    Args:
+        J_base_sensor: N x 6 x n Jacobians at the sensor origin (base frame).
+        R_base_sensor: N x 3 x 3 sensor orientations.
+        tau_external: N x n averaged external joint torques [N·m].
+        mass: known m [kg]. com_in_sensor: known c [m] (sensor frame).
+        sigma: standard deviation of the averages, n values or N x n [N·m].
+    """
+    tau = np.asarray(tau_external, dtype=float)
+    n_poses, n = tau.shape
+    s = _per_pose_sigma(sigma, n_poses, n)
+    theta = np.concatenate([[mass], mass * np.asarray(com_in_sensor, dtype=float)])
+    per_pose = np.array([
+        t - joint_regressor(J, R, gravity_in_base)[:, :4] @ theta
+        for J, R, t in zip(J_base_sensor, R_base_sensor, tau, strict=True)
+    ])
+    weights = 1.0 / s**2
+    offsets = np.sum(per_pose * weights, axis=0) / np.sum(weights, axis=0)
+    res = per_pose - offsets
+    return JointBiasEstimate(
+        offsets, 1.0 / np.sqrt(np.sum(weights, axis=0)), np.sqrt(np.mean(res**2, axis=0)),
+        np.sqrt(np.mean((res / s) ** 2, axis=0)), n_poses,
+    )
+
+
 # -- pose-set quality ----------------------------------------------------------------------------
 @dataclass(frozen=True)
 class GravityCoverage:

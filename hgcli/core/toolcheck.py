@@ -59,6 +59,7 @@ def check_at_rest(
     deadband_fraction: float = 0.8,
     min_force_noise: float = 0.0,
     min_torque_noise: float = 0.0,
+    calibrate: str = "hg calibrate",
 ) -> RestCheck:
     """Check the compensated wrenches of the first ticks at rest against noise and dead-band.
 
@@ -68,7 +69,8 @@ def check_at_rest(
     ``min_force_noise`` (the source's declared noise, when it has one). A wrench below the
     dead-band cannot start a motion by itself; the default fraction 0.8 keeps a fifth of it as
     margin. (Measured on the simulator with the right tool: 0.13 N, 0.001 N·m at rest for the
-    flange sensor; up to 0.7 N·m for the joint-torque estimate, whose dead-band is 1 N·m.)
+    flange sensor; for the joint-torque estimate, whose dead-band is 1 N·m, 0.05 to 0.92 N·m
+    over 20 seeds with its joint offsets unknown, 0.01 to 0.11 N·m with them identified.)
 
     Args:
         hand_wrenches: (N, 6) compensated hand wrenches [N, N·m], any one frame (the means'
@@ -76,6 +78,7 @@ def check_at_rest(
         force_deadband, torque_deadband: the law's thresholds f_r [N], tau_r [N·m] (eq. (18)).
         gravity_dir: unit vector of gravity in the wrenches' frame, to tell a wrong mass from
             a bias; None: not told apart.
+        calibrate: the calibration command the advice names (with the run's wrench source).
         n_sigma: how many noise standard deviations a mean may reach.
         deadband_fraction: the fraction of the dead-band a mean may reach.
         min_force_noise, min_torque_noise: floors of the noise estimates [N, N·m].
@@ -108,12 +111,12 @@ def check_at_rest(
             reason = (
                 f"{what}: the tool weighs {abs(mass):.2f} kg {heavier} than the tool file says "
                 "(another tool mounted?): give its file with --tool or identify it with "
-                "hg calibrate"
+                f"{calibrate}"
             )
         else:
             reason = (
                 f"{what}: a drifted sensor bias, another tool, or something touching the tool: "
-                "run hg calibrate --bias-only (the bias) or hg calibrate (the tool)"
+                f"run {calibrate} --bias-only (the bias) or {calibrate} (the tool)"
             )
     return RestCheck(ok, reason, f, t, sf, st, f_lim, t_lim, mass)
 

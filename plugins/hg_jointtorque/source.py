@@ -7,17 +7,27 @@ below ``sigma_cutoff`` are truncated instead, and the source reports sigma_min. 
 then expressed like a flange sensor's reading (sensor frame of the tool config, moment about the
 sensor origin), so the same gravity compensation applies. A low-pass filter (``cutoff_hz``)
 takes the edge off the joint-torque noise.
+
+The robot's external torques carry offsets: the torque sensors' zero and the part of the arm's
+weight its own model gets wrong (a few per cent of the gravity torque), seen at the TCP as 2-3 N
+and 0.5-1 N·m. ``hg calibrate --wrench joint-torque`` identifies one offset per joint with the
+tool mounted (``joint_torque_bias`` in the tool file, the joint-space model of
+``docs/calibration.md``), and this source subtracts it before the pseudo-inverse.
 """
 
 from __future__ import annotations
+
+from typing import Any
 
 import numpy as np
 from pydantic import Field
 
 from hgcli.api import (
+    ConfigError,
     KinematicsSnapshot,
     NonFiniteSampleError,
     PluginContext,
+    RobotDriver,
     RobotState,
     Strict,
     Wrench,
@@ -54,11 +64,23 @@ class JointTorqueWrenchSource(WrenchSource):
         self.cfg = config
         self._alpha = 1.0 - np.exp(-2 * np.pi * config.cutoff_hz * context.period)
         self._filtered: np.ndarray | None = None
+        bias = context.tool.joint_torque_bias
+        self.bias = None if bias is None else np.asarray(bias, dtype=float)
+
+    def bind(self, robot: RobotDriver) -> None:
+        super().bind(robot)
+        n = robot.robot_model.n_joints
+        if self.bias is not None and self.bias.size != n:
+            raise ConfigError("tool file", [
+                f"joint_torque_bias: {self.bias.size} values for a robot of {n} joints "
+                "(calibrated on another robot?): run hg calibrate --wrench joint-torque"])
 
     def read(self, state: RobotState, kin: KinematicsSnapshot) -> WrenchSample:
         tau = np.asarray(state.tau_external, dtype=float)
         if not np.all(np.isfinite(tau)):
             raise NonFiniteSampleError("external joint torque", tau.tolist())
+        if self.bias is not None:
+            tau = tau - self.bias
         w_tcp = wrench_from_joint_torques(kin.J_base_tcp, tau, self.cfg.sigma_cutoff)
         f_base = w_tcp[:3]
         # Moment about the sensor origin: tau_s = tau_tcp + (p_tcp - p_sensor) x f.
@@ -69,3 +91,6 @@ class JointTorqueWrenchSource(WrenchSource):
         else:
             self._filtered = self._filtered + self._alpha * (w - self._filtered)
         return WrenchSample(Wrench.from_array(self._filtered), state.time)
+
+    def status(self) -> dict[str, Any]:
+        return {"joint_torque_bias": None if self.bias is None else self.bias.tolist()}
