@@ -5,31 +5,67 @@ is Safeea, Bearee and Neto, "End-effector precise hand-guiding for collaborative
 equation numbers in docstrings are the paper's.
 """
 
-from importlib import metadata as _metadata
+from typing import TYPE_CHECKING
 
-from hgcli.api import (
-    ConfigError,
-    DriverError,
-    HgError,
-    KinematicsSnapshot,
-    NonFiniteSampleError,
-    PluginContext,
-    RobotDriver,
-    RobotState,
-    SessionEndedError,
-    Strict,
-    ToolConfig,
-    Twist,
-    Wrench,
-    WrenchSample,
-    WrenchSource,
-    WrenchSourceError,
+if TYPE_CHECKING:  # for type checkers; at run time they come from __getattr__ below
+    from hgcli.api import (
+        ConfigError,
+        DriverError,
+        HgError,
+        KinematicsSnapshot,
+        NonFiniteSampleError,
+        PluginContext,
+        RobotDriver,
+        RobotState,
+        SessionEndedError,
+        Strict,
+        ToolConfig,
+        Twist,
+        Wrench,
+        WrenchSample,
+        WrenchSource,
+        WrenchSourceError,
+    )
+
+_API = frozenset(
+    {
+        "ConfigError",
+        "DriverError",
+        "HgError",
+        "KinematicsSnapshot",
+        "NonFiniteSampleError",
+        "PluginContext",
+        "RobotDriver",
+        "RobotState",
+        "SessionEndedError",
+        "Strict",
+        "ToolConfig",
+        "Twist",
+        "Wrench",
+        "WrenchSample",
+        "WrenchSource",
+        "WrenchSourceError",
+    }
 )
 
-try:  # one source: the version in pyproject.toml, as installed
-    __version__ = _metadata.version("hgcli")
-except _metadata.PackageNotFoundError:  # a checkout on sys.path that was never installed
-    __version__ = "0+unknown"
+
+def __getattr__(name: str) -> object:
+    """The re-exported names of :mod:`hgcli.api`, imported when first used: ``import hgcli``
+    stays light, so that the `hg` command line takes Ctrl-C before the heavy imports
+    (:mod:`hgcli.interrupts`)."""
+    if name in _API:
+        from hgcli import api
+
+        return getattr(api, name)
+    if name == "__version__":  # one source: the version in pyproject.toml, as installed
+        from importlib import metadata
+
+        try:
+            return metadata.version("hgcli")
+        except metadata.PackageNotFoundError:  # a checkout on sys.path never installed
+            return "0+unknown"
+    raise AttributeError(f"module 'hgcli' has no attribute {name!r}")
+
 
 __all__ = [
     "ConfigError",

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from hgcli import loop, session, toolguard
+from hgcli import interrupts, loop, session, toolguard
 from hgcli.config import GuideConfig, ToolConfig
 from hgcli.core import controller, pathstats
 from hgcli.errors import RecordingError
@@ -56,9 +56,18 @@ def calibrate_command(robot: str, wrench: str) -> str:
 
 def run_guide(req: GuideRequest) -> dict[str, Any]:
     """:func:`_run_guide` holding the run folder (``hgcli.runlock``): a second run into the
-    same ``--out`` is refused with one line naming the first."""
+    same ``--out`` is refused with one line naming the first.
+
+    A Ctrl-C or SIGTERM after the control loop ended is taken once the summary is written
+    (:mod:`hgcli.interrupts`): it raises KeyboardInterrupt then."""
     with RunLock(req.out, "guide"):
-        return _run_guide(req)
+        try:
+            summary = _run_guide(req)
+        except BaseException:
+            interrupts.release(deliver=False)  # the error in flight is the one to report
+            raise
+        interrupts.release()
+        return summary
 
 
 def _run_guide(req: GuideRequest) -> dict[str, Any]:
@@ -143,7 +152,7 @@ def _run_guide(req: GuideRequest) -> dict[str, Any]:
                     raise toolguard.ToolMismatchError(tool_info["file"] or req.tool.name, check)
             open_sinks()
             outcome = loop.run(robot, source, kinematics, make_law(), sinks, should_stop,
-                               watchdog, joints=joints)
+                               watchdog, joints=joints, then_hold=True)
             if unattended.reason and outcome.reason == unattended.reason:
                 outcome.ok = False  # a stop for safety, not an end
                 if outcome.last is not None and outcome.last.q_command is not None:
@@ -337,7 +346,9 @@ def summarize_run(
         "interrupted": outcome.interrupted,
         "run_dir": str(recording_path.parent),
         "recording": str(recording_path),
-        "ticks": outcome.ticks,
+        # interrupted: the rows recorded (a signal deferred to the end of a block write is
+        # raised in the tick the block completed, before the loop counted it)
+        "ticks": reported.rows if outcome.interrupted else outcome.ticks,
         "rate_hz": rate_hz,
         "duration_s": ps.duration,
         "path_length_mm": ps.path_length * 1e3,

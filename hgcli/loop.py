@@ -16,6 +16,7 @@ from typing import NamedTuple, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from hgcli import interrupts
 from hgcli.core import controller
 from hgcli.core.snapshot import KinematicsSnapshot
 from hgcli.errors import (
@@ -217,8 +218,9 @@ def frozen_heap() -> Iterator[None]:
 
 @contextlib.contextmanager
 def sigterm_stops() -> Iterator[None]:
-    """SIGTERM ends a run as Ctrl-C does: the robot holds and the sinks are flushed."""
-    if threading.current_thread() is not threading.main_thread():
+    """SIGTERM ends a run as Ctrl-C does: the robot holds and the sinks are flushed (the `hg`
+    command line takes SIGTERM so for its whole life: :mod:`hgcli.interrupts`)."""
+    if threading.current_thread() is not threading.main_thread() or interrupts.installed():
         yield
         return
 
@@ -242,9 +244,13 @@ def run(
     should_stop: Callable[[RobotState], str | None] = lambda state: None,
     watchdog: Watchdog | None = None,
     joints: Callable[[RobotState], Array] | None = None,
+    then_hold: bool = False,
 ) -> RunOutcome:
     """Drive the robot with ``commander`` until it or ``should_stop`` names a reason, a plugin
     fails, a watchdog trips, or Ctrl-C.
+
+    With ``then_hold``, Ctrl-C and SIGTERM are held from the moment the loop ends
+    (:func:`hgcli.interrupts.hold`); the caller releases them once the run is wound down.
 
     Hand-guiding (commander :class:`ControlLaw`) and calibration (a trajectory player) run
     through this one loop, so both have the same watchdog, hold on failure, Ctrl-C and sinks.
@@ -278,63 +284,75 @@ def run(
     previous_time = state.time
     watchdog = watchdog or Watchdog()
     try:
-        while True:
-            if index > 0:
-                state = robot.read()
-                frozen = frozen + 1 if state.time <= previous_time else 0
-                previous_time = state.time
-            start = time.perf_counter()
-            if index > 0:
-                kin = kinematics.compute(where(state))
-            reason = should_stop(state) or commander.finished
-            if reason:
-                outcome.reason = reason
-                break
-            try:
-                sample = source.read(state, kin)
-            except WrenchSourceError as err:
-                robot.hold(last_command)
-                outcome.reason, outcome.ok = f"wrench source: {err}", False
-                break
-            try:
-                command = commander.step(state, kin, sample)
-            except HgError as err:
-                robot.hold(last_command)
-                what = "wrench source" if isinstance(err, WrenchSourceError) else "commander"
-                outcome.reason, outcome.ok = f"{what}: {err}", False
-                break
-            if not np.all(np.isfinite(command.q)):
-                robot.hold(last_command)
-                outcome.reason, outcome.ok = "the commander produced a non-finite command", False
-                break
-            sent = kinematics.compute(last_command).p_base_tcp
-            following = float(np.linalg.norm(sent - kin.p_base_tcp))
-            alarm = watchdog.check(state, sample, command.result, frozen, following)
-            if alarm:
-                robot.hold(last_command)
-                outcome.reason, outcome.ok = alarm, False
-                break
-            robot.command(command.q)
-            last_command = command.q
-            done = time.perf_counter()
-            tick = Tick(
-                index, state, kin, sample, command.result, done - start, start - previous_start,
-                command.q,
-            )
-            previous_start = start
-            try:
-                for sink in sinks:
-                    sink.write(tick)
-            except RecordingError as err:  # a full disk: hold, keep what was written, stop
-                robot.hold(last_command)
-                outcome.reason, outcome.ok = f"recording: {err}", False
-                break
-            for ev in state.events:
-                outcome.events.append((state.time, ev))
-            if outcome.first is None:
-                outcome.first = tick
-            outcome.last = tick
-            index += 1
+        try:
+            while True:
+                interrupts.checkpoint()  # a Ctrl-C held during an import: before any command
+                if index > 0:
+                    state = robot.read()
+                    frozen = frozen + 1 if state.time <= previous_time else 0
+                    previous_time = state.time
+                start = time.perf_counter()
+                if index > 0:
+                    kin = kinematics.compute(where(state))
+                reason = should_stop(state) or commander.finished
+                if reason:
+                    outcome.reason = reason
+                    break
+                try:
+                    sample = source.read(state, kin)
+                except WrenchSourceError as err:
+                    robot.hold(last_command)
+                    outcome.reason, outcome.ok = f"wrench source: {err}", False
+                    break
+                try:
+                    command = commander.step(state, kin, sample)
+                except HgError as err:
+                    robot.hold(last_command)
+                    what = "wrench source" if isinstance(err, WrenchSourceError) else "commander"
+                    outcome.reason, outcome.ok = f"{what}: {err}", False
+                    break
+                if not np.all(np.isfinite(command.q)):
+                    robot.hold(last_command)
+                    outcome.reason = "the commander produced a non-finite command"
+                    outcome.ok = False
+                    break
+                sent = kinematics.compute(last_command).p_base_tcp
+                following = float(np.linalg.norm(sent - kin.p_base_tcp))
+                alarm = watchdog.check(state, sample, command.result, frozen, following)
+                if alarm:
+                    robot.hold(last_command)
+                    outcome.reason, outcome.ok = alarm, False
+                    break
+                robot.command(command.q)
+                last_command = command.q
+                done = time.perf_counter()
+                tick = Tick(
+                    index,
+                    state,
+                    kin,
+                    sample,
+                    command.result,
+                    done - start,
+                    start - previous_start,
+                    command.q,
+                )
+                previous_start = start
+                try:
+                    for sink in sinks:
+                        sink.write(tick)
+                except RecordingError as err:  # a full disk: hold, keep what was written, stop
+                    robot.hold(last_command)
+                    outcome.reason, outcome.ok = f"recording: {err}", False
+                    break
+                for ev in state.events:
+                    outcome.events.append((state.time, ev))
+                if outcome.first is None:
+                    outcome.first = tick
+                outcome.last = tick
+                index += 1
+        finally:
+            if then_hold:  # the hold, the end of the sessions and the summary run uncut
+                interrupts.hold()
     except SessionEndedError as err:
         outcome.reason, outcome.ok = f"robot: {err}", True
     except DriverError as err:

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from importlib import metadata
 from typing import TYPE_CHECKING, Any
 
+from hgcli import interrupts
 from hgcli.errors import PluginConflictError, PluginLoadError, UnknownPluginError
 
 if TYPE_CHECKING:
@@ -81,12 +82,15 @@ def load_object(kind: str, name: str) -> Any:
         if e.name == name and e.value == info.target
     ][:1]
     try:
-        return ep.load()
+        loaded = ep.load()
     except Exception as err:
+        interrupts.checkpoint()  # a Ctrl-C held during the import is what failed it
         raise PluginLoadError(
             f"{kind} plugin {name!r} ({info.target}, {info.distribution}) failed to import: "
             f"{type(err).__name__}: {err}"
         ) from err
+    interrupts.checkpoint()
+    return loaded
 
 
 def load(kind: str, name: str) -> type[RobotDriver] | type[WrenchSource]:

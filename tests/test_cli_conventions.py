@@ -88,3 +88,32 @@ def test_ctrl_c_holds_flushes_and_exits_130(tmp_path: Path) -> None:
     assert summary["interrupted"] and "interrupted" in summary["reason"]
     assert summary["ticks"] > 0 and "ended: interrupted" in stdout
     assert "hg: interrupted" in stderr
+
+
+HG_SCRIPT = [sys.executable, "-c", "import sys; from hgcli.cli.entry import main; sys.exit(main())"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_an_interrupt_during_start_up_is_one_line_and_130(tmp_path: Path, signum: int) -> None:
+    """Ctrl-C or SIGTERM at any moment of `hg guide`'s start-up (imports of the plugins and
+    the numerical libraries, opening the robot, the tool check) or of its run: exit 130 and one
+    line, never a traceback; a run folder is either absent or has its summary."""
+    name = "terminated (SIGTERM)" if signum == signal.SIGTERM else "interrupted"
+    for delay in (0.6, 1.2, 2.0, 3.0):
+        out = tmp_path / f"run{delay}"
+        proc = subprocess.Popen(
+            [*HG_SCRIPT, "guide", "--operator", "hands-off", "--duration", "3", "--rerun", "off",
+             "--out", str(out)],  # fmt: skip
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        )  # fmt: skip
+        time.sleep(delay)
+        proc.send_signal(signum)
+        _, stderr = proc.communicate(timeout=120)
+        if proc.returncode == 0:  # the run ended before the signal (a fast machine)
+            continue
+        assert proc.returncode == 130, (delay, stderr)
+        assert len(stderr.strip().splitlines()) == 1 and f"hg: {name}" in stderr, (delay, stderr)
+        if out.exists():
+            assert (out / "summary.json").exists(), (delay, sorted(os.listdir(out)))
+            assert not (out / "run.lock").exists()

@@ -145,8 +145,7 @@ def guide(
         raise
     typer.echo(format_summary(summary))
     if summary.get("interrupted"):  # held and flushed: the recording is complete to here
-        typer.echo("hg: interrupted", err=True)
-        raise typer.Exit(130)
+        raise typer.Exit(130)  # `hg` says why (hgcli.cli.main)
     if not summary["ok"]:
         raise typer.Exit(1)
 

@@ -8,6 +8,7 @@ import traceback
 
 import typer
 
+from hgcli import interrupts
 from hgcli.cli import guide as guide_cmd
 from hgcli.cli import plugins as plugins_cmd
 
@@ -115,6 +116,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         # not standalone: the parser's own errors come here, to be one line like the rest
         code = app(args=argv, prog_name="hg", standalone_mode=False)
+        interrupts.checkpoint()  # a Ctrl-C held during an import the command made
+        if code == 130:  # a command interrupted (Typer makes KeyboardInterrupt exit 130)
+            print(f"hg: {interrupts.last_reason() or 'interrupted'}", file=sys.stderr)
     except SystemExit as err:
         return err.code if isinstance(err.code, int) else (0 if err.code is None else 1)
     except click_errors.NoArgsIsHelpError as err:  # `hg`, `hg evaluate`: the help
@@ -135,11 +139,13 @@ def main(argv: list[str] | None = None) -> int:
             traceback.print_exc()
         print(f"hg: error: {err}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("hg: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as err:
+        print(f"hg: {'terminated (SIGTERM)' if 'SIGTERM' in str(err) else 'interrupted'}",
+              file=sys.stderr)
         return 130
     return code if isinstance(code, int) else 0
 
 
 if __name__ == "__main__":
+    interrupts.install()
     sys.exit(main())
