@@ -13,8 +13,11 @@ engine never load numba.
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
 import logging
 import os
+import sys
 import threading
 import types
 from pathlib import Path
@@ -96,10 +99,72 @@ def kernels() -> Kernels:
     with _lock:
         if _kernels is None:
             _kernels = Kernels()
+            release_compiler_pages()  # what numba's import made resident, before the loading
     if _kernels.__dict__.get("_warm") is None:
         _warm_up(_kernels)
         _kernels.__dict__["_warm"] = True
+        release_compiler_pages()
     return _kernels
+
+
+def release_compiler_pages() -> int:
+    """Give back the memory the loading of the kernels left resident; returns the bytes.
+
+    Once the kernels are loaded, the control law runs their machine code (in memory of its
+    own) and never the compiler: LLVM's code and read-only data (``libllvmlite.so``, about
+    70 MB made resident by numba's import and the loading of a kernel) stay mapped but are not
+    needed. Their clean pages are dropped from the process (``madvise(MADV_DONTNEED)`` on the
+    library's read-only mappings that hold no private page: what is dropped is read again from
+    the file if it is ever run again, e.g. for another kernel), and glibc returns its free
+    heap to the system (``malloc_trim``). Linux only; elsewhere, or on any error, nothing.
+    """
+    if not sys.platform.startswith("linux"):
+        return 0
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+        libc.madvise.argtypes = [ctypes.c_void_p, ctypes.c_size_t, ctypes.c_int]
+        before = _rss_kib()
+        for start, end in _clean_readonly_mappings("libllvmlite"):
+            libc.madvise(start, end - start, _MADV_DONTNEED)
+        libc.malloc_trim(0)
+        released = max(0, before - _rss_kib()) * 1024
+    except (OSError, AttributeError, ValueError) as exc:  # no /proc, no libc: keep the pages
+        log.debug("compiler pages kept: %s", exc)
+        return 0
+    log.debug("compiler pages released: %.0f MB", released / 1e6)
+    return released
+
+
+_MADV_DONTNEED = 4
+
+
+def _rss_kib() -> int:
+    with open("/proc/self/status", encoding="ascii") as f:
+        for line in f:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1])
+    return 0
+
+
+def _clean_readonly_mappings(library: str) -> list[tuple[int, int]]:
+    """The mappings of ``library`` (a file name part) that are not writable and hold no
+    private (copied-on-write) page: the ones whose pages can be dropped and read again."""
+    out: list[tuple[int, int]] = []
+    current: tuple[int, int] | None = None
+    with open("/proc/self/smaps", encoding="utf-8", errors="replace") as f:
+        for line in f:
+            head = line.split(maxsplit=1)[0]
+            if not head.endswith(":"):  # a mapping's first line: range perms offset dev inode path
+                fields = line.split()
+                start, end = (int(x, 16) for x in fields[0].split("-"))
+                path = fields[5] if len(fields) > 5 else ""
+                readonly = "w" not in fields[1] and fields[1].endswith("p")
+                current = (start, end) if readonly and path and library in Path(path).name else None
+            elif head == "Anonymous:" and current is not None:
+                if int(line.split()[1]) == 0:
+                    out.append(current)
+                current = None
+    return out
 
 
 def _warm_up(k: Kernels, n: int = 7) -> None:
