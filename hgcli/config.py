@@ -314,6 +314,11 @@ class GuideConfig(Strict):
         "compiled",
         description="what computes the control tick: the compiled step (numba) or numpy",
     )
+    wrench_cutoff_hz: float = Field(
+        0.0, ge=0.0, le=500.0,
+        description="[Hz] first-order low-pass of the measured wrench before the control law; "
+                    "0: none (the source's own filtering only)",
+    )
     hysteresis: float = Field(0.15, ge=0.0, le=2.0)
     switch_dwell_s: float = Field(
         0.05, ge=0.0, le=1.0, description="a rival axis or group must win this long [s]"

@@ -112,7 +112,7 @@ def _run_guide(req: GuideRequest) -> dict[str, Any]:
     }
     recording_path = req.out / "recording.csv"
     tool_info = toolguard.tool_record(req.tool, meta["tool_file"])
-    unattended = toolguard.UnattendedSink(req.guide)
+    unattended = toolguard.UnattendedSink(req.guide, req.tool)
     sinks: list[loop.Sink] = []
     teach = None
     rerun_sink = None
@@ -137,11 +137,12 @@ def _run_guide(req: GuideRequest) -> dict[str, Any]:
         wd.max_following_error_mm * 1e-3,
     )
     joints = session.joint_estimate(req.guide, robot, model.limits)
+    alpha = loop.low_pass_factor(req.guide.wrench_cutoff_hz, 1.0 / req.guide.rate_hz)
     check = None
     try:
         with robot, source, loop.sigterm_stops():
             def make_law() -> loop.ControlLaw:
-                return loop.ControlLaw(kinematics, params, req.guide.hold.feedback)
+                return loop.ControlLaw(kinematics, params, req.guide.hold.feedback, alpha)
 
             if req.tool_check:
                 check = toolguard.pre_check(

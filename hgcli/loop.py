@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 from hgcli import interrupts
 from hgcli.core import controller
 from hgcli.core.snapshot import KinematicsSnapshot
+from hgcli.core.spatial import Wrench
 from hgcli.errors import (
     DriverError,
     HgError,
@@ -75,14 +76,23 @@ class ControlLaw:
             tick). :attr:`engine` says which runs (numpy where the compiled one does not cover
             the parameters).
         feedback: ``measured`` (hold the measured TCP) or ``commanded`` (hold the command).
+        wrench_alpha: the measured wrench is low-passed with this first-order factor before the
+            law (:func:`low_pass_factor`); 1: not filtered. The ticks' ``sample`` stays the
+            source's, unfiltered.
     """
 
     def __init__(
-        self, kinematics: Kinematics, params: controller.ControlParams, feedback: str = "measured"
+        self,
+        kinematics: Kinematics,
+        params: controller.ControlParams,
+        feedback: str = "measured",
+        wrench_alpha: float = 1.0,
     ) -> None:
         self.kinematics = kinematics
         self.params = params
         self.feedback = feedback
+        self.wrench_alpha = wrench_alpha
+        self._wrench: Array | None = None
         self.state: controller.ControlState | None = None
         self._fused = None
         if params.engine == "compiled":
@@ -92,10 +102,20 @@ class ControlLaw:
         self.engine = "numpy" if self._fused is None else "compiled"
 
     def start(self, state: RobotState, kin: KinematicsSnapshot, sample: WrenchSample) -> None:
+        self._wrench = None
         self.state = controller.initial_state(kin, state.q_commanded, self.params, sample.wrench)
+
+    def _filtered(self, sample: WrenchSample) -> WrenchSample:
+        if self.wrench_alpha >= 1.0:
+            return sample
+        w = sample.wrench.as_array()
+        self._wrench = w if self._wrench is None else self._wrench + self.wrench_alpha * (
+            w - self._wrench)
+        return sample._replace(wrench=Wrench.from_array(self._wrench))
 
     def step(self, state: RobotState, kin: KinematicsSnapshot, sample: WrenchSample) -> Command:
         assert self.state is not None, "start() first"
+        sample = self._filtered(sample)
         if self._fused is not None:  # the command's kinematics fused into the step
             T_flange, J_flange = self.kinematics.flange(self.state.q_cmd)
             result = self._fused.step_flange(
@@ -113,6 +133,12 @@ class ControlLaw:
     @property
     def finished(self) -> str | None:
         return None
+
+
+def low_pass_factor(cutoff_hz: float, period: float) -> float:
+    """The factor of a first-order low-pass y += alpha (x - y) with ``cutoff_hz`` sampled every
+    ``period`` [s]: alpha = 1 - exp(-2 pi f_c T); 1 (no filter) for a cutoff of 0."""
+    return 1.0 if cutoff_hz <= 0.0 else 1.0 - float(np.exp(-2.0 * np.pi * cutoff_hz * period))
 
 
 class Tick(NamedTuple):

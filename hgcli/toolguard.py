@@ -10,6 +10,7 @@ import numpy as np
 
 from hgcli import loop
 from hgcli.config import GuideConfig, ToolConfig
+from hgcli.core.compensation import hand_wrench_in_sensor
 from hgcli.core.snapshot import KinematicsSnapshot
 from hgcli.core.toolcheck import RestCheck, UnattendedMotion, check_at_rest
 from hgcli.errors import HgError
@@ -98,12 +99,17 @@ def pre_check(
 
 class UnattendedSink:
     """A sink that watches every tick for motion no hand causes (:class:`UnattendedMotion`);
-    :attr:`reason` names it once tripped, and the run's ``should_stop`` stops on it."""
+    :attr:`reason` names it once tripped, and the run's ``should_stop`` stops on it.
 
-    def __init__(self, guide: GuideConfig) -> None:
+    The hand force it judges is compensated from the source's sample as read (eq. (1)), not
+    the control law's: the law may low-pass it (``wrench_cutoff_hz``), and a 2 Hz filter
+    leaves a hand's 8-12 Hz tremor as small as the sensor noise."""
+
+    def __init__(self, guide: GuideConfig, tool: ToolConfig | None = None) -> None:
         wd = guide.watchdog
         window = max(2, round(wd.unattended_window_s * guide.rate_hz))
         self.enabled = wd.unattended_min_std > 0.0
+        self.tool = None if tool is None else tool.parameters()
         self.monitor = UnattendedMotion(
             1e-3 * wd.max_unattended_mm, window, wd.unattended_min_std,
             rest_force=guide.translation.threshold,
@@ -115,7 +121,10 @@ class UnattendedSink:
 
     def write(self, tick: loop.Tick) -> None:
         if self.enabled and tick.result is not None:
-            self.monitor.update(tick.result.hand_in_sensor.force, tick.kin.p_base_tcp)
+            force = (tick.result.hand_in_sensor.force if self.tool is None else
+                     hand_wrench_in_sensor(tick.sample.wrench, tick.kin.R_base_sensor,
+                                           self.tool).force)
+            self.monitor.update(force, tick.kin.p_base_tcp)
 
     def close(self) -> None:
         pass

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from hgcli import loop, session
+from hgcli.core.spatial import Wrench
 from hgcli.errors import NonFiniteSampleError
-from hgcli.plugin_api import PluginContext
+from hgcli.plugin_api import PluginContext, WrenchSample
 from hgcli.robot_model import read_limits
 from hgcli.testing import MockRobot, MockRobotConfig, ScriptedWrenchConfig, ScriptedWrenchSource
 
@@ -84,3 +86,19 @@ def test_stop_condition(tool, guide_config) -> None:
     assert out.ok and out.reason == "enough"
     # Nothing touched the tool: every command equals the start.
     np.testing.assert_allclose(robot.commands[-1], robot.commands[0], atol=1e-12)
+
+
+def test_the_laws_input_low_pass() -> None:
+    alpha = loop.low_pass_factor(2.0, 1e-3)
+    assert alpha == pytest.approx(1.0 - np.exp(-2.0 * np.pi * 2.0 * 1e-3))
+    assert loop.low_pass_factor(0.0, 1e-3) == 1.0  # off
+    law = loop.ControlLaw.__new__(loop.ControlLaw)
+    law.wrench_alpha, law._wrench = alpha, None
+    step = WrenchSample(Wrench.from_array(np.ones(6)), 0.0)
+    law._filtered(WrenchSample(Wrench.from_array(np.zeros(6)), 0.0))
+    ticks = round(1.0 / (2.0 * np.pi * 2.0) / 1e-3)  # one time constant: 80 ticks
+    for _ in range(ticks):
+        out = law._filtered(step)
+    assert out.wrench.as_array() == pytest.approx(np.full(6, 1.0 - np.exp(-1.0)), abs=0.01)
+    law.wrench_alpha = 1.0  # off: the sample itself
+    assert law._filtered(step) is step
