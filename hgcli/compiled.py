@@ -32,6 +32,7 @@ from hgcli.core.snapshot import KinematicsSnapshot
 log = logging.getLogger(__name__)
 
 CACHE_ENV = "NUMBA_CACHE_DIR"
+_IN_LINE = "HGCLI_COMPILE_IN_LINE"  # set in the child that compiles (_compile_in_child)
 
 _lock = threading.RLock()
 _kernels: Kernels | None = None
@@ -58,9 +59,10 @@ def _numba() -> Any:
 
 
 class Kernels:
-    """The compiled entry points of :mod:`hgcli.core.fused`, each compiled (or loaded from the
-    disk cache) when it is first asked for: a run that needs only ``step_flange_kernel``
-    loads only that one.
+    """The compiled entry points of :mod:`hgcli.core.fused`, each loaded from the disk cache
+    when it is first asked for: a run that needs only ``step_flange_kernel`` loads only that
+    one. One the cache does not hold is compiled into it first, in a child process
+    (:func:`_compile_in_child`: the compilation's heap is not kept by the run's process).
 
     Each function of ``fused.KERNELS`` is rebuilt over a copy of the module's namespace with
     its calls to the others bound to their compiled versions (the module itself keeps its
@@ -87,10 +89,51 @@ class Kernels:
         with _lock:
             if name not in self.__dict__:
                 signature = dict(fused.KERNELS)[name]
-                compiled = self._numba.njit(signature, cache=True, **self._options)
-                self.__dict__[name] = compiled(self._rebuilt(name))
+                dispatcher = self._numba.njit(cache=True, **self._options)(self._rebuilt(name))
+                if not os.environ.get(_IN_LINE) and not _in_cache(dispatcher, signature):
+                    _compile_in_child(name)  # then loaded from the cache below
+                from numba.core import typeinfer
+
+                with typeinfer.register_dispatcher(dispatcher):  # as njit(signature) does
+                    dispatcher.compile(signature)
+                dispatcher.disable_compile()  # as njit(signature): no other types at call time
+                self.__dict__[name] = dispatcher
                 log.debug("%s ready (cache %s)", name, self._numba.config.CACHE_DIR)
         return self.__dict__[name]
+
+
+def _in_cache(dispatcher: Any, signature: str) -> bool:
+    """Whether numba's disk cache holds ``dispatcher`` compiled for ``signature`` on this
+    machine, fresh for the source (its index read, nothing loaded); True when it cannot tell
+    (the kernel is then compiled here, as numba does)."""
+    try:
+        cache = dispatcher._cache
+        key = cache._index_key(signature, dispatcher.targetctx.codegen())
+        return key in cache._cache_file._load_index()
+    except Exception as exc:  # noqa: BLE001 - numba's internals moved: compile in line
+        log.debug("numba cache index not read: %s", exc)
+        return True
+
+
+def _compile_in_child(name: str) -> None:
+    """Compile the kernel ``name`` into the disk cache in a child process.
+
+    A compilation takes about 180 MB of heap (and a minute on a loaded 2-core machine) that
+    the process would keep after it; in a child, the run's process only loads the result. On
+    any failure (the cache not writable, the child killed) the caller compiles in line.
+    """
+    import subprocess
+
+    code = "import sys; from hgcli import compiled; getattr(compiled.Kernels(), sys.argv[1])"
+    log.info("compiled engine: compiling %s into %s (once per machine)", name, cache_dir())
+    env = {**os.environ, _IN_LINE: "1"}  # the child compiles itself, never in a child of its own
+    try:
+        subprocess.run(
+            [sys.executable, "-c", code, name], check=True, timeout=1800, env=env,
+            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+        )  # fmt: skip
+    except (OSError, subprocess.SubprocessError) as exc:
+        log.debug("compiling %s in a child failed (%s): compiled here", name, exc)
 
 
 def kernels() -> Kernels:

@@ -72,3 +72,38 @@ def test_only_clean_read_only_mappings_are_dropped() -> None:
                 assert "w" not in current[2]
                 if head in ("Anonymous:", "Private_Dirty:"):
                     assert int(line.split()[1]) == 0, (current, line)
+
+
+COLD = textwrap.dedent(
+    """
+    import json
+    from hgcli import compiled
+
+    compiled.kernels()
+    status = dict(line.split(":", 1) for line in open("/proc/self/status"))
+    print(json.dumps({"hwm_kib": int(status["VmHWM"].split()[0])}))
+    """
+)
+
+
+@pytest.mark.slow
+def test_an_empty_cache_is_filled_by_a_child_not_the_runs_process(tmp_path) -> None:  # noqa: ANN001
+    import json
+    import os
+
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    out = subprocess.run(
+        [sys.executable, "-c", COLD], capture_output=True, text=True, timeout=1800, check=True,
+        env=env,
+    )  # fmt: skip
+    hwm = json.loads(out.stdout.strip().splitlines()[-1])["hwm_kib"]
+    # compiled here, the process peaked at about 230 MB (the compilation's heap); loaded, 125
+    assert hwm < 180 * 1024
+    data = list(tmp_path.rglob("*.nbc"))
+    assert len(data) == 1  # the kernel for its signature, and no other specialisation
+    again = subprocess.run(
+        [sys.executable, "-c", COLD], capture_output=True, text=True, timeout=600, check=True,
+        env=env,
+    )  # fmt: skip
+    assert json.loads(again.stdout.strip().splitlines()[-1])["hwm_kib"] < 180 * 1024
+    assert list(tmp_path.rglob("*.nbc")) == data
