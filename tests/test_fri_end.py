@@ -240,7 +240,7 @@ def test_hg_guide_ends_leave_no_unanswered_message_and_zero_speed(tmp_path: Path
     if end == "duration":
         over["duration"] = 1.5
     elif end == "ctrl-c":
-        over["extra_sinks"] = [InterruptAt(250)]
+        over["extra_sinks"] = [InterruptAt(500)]  # moving at full speed by then
     else:  # the push grows to 20 N after 1 s, past the collision threshold
         over["guide"] = {"watchdog": {"max_hand_force": 15.0}}
     with sim:
