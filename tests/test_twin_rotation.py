@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from hgcli.core import controller
 from hgcli.core.spatial import quat_wxyz_to_matrix, rotation_angle
 from hgcli.recording import Recording
 from tests.sim_runs import guide
@@ -100,7 +101,7 @@ def test_a_deliberate_twist_starts_within_a_third_of_a_second(tmp_path: Path) ->
     assert turned - reached > 0.3
 
 
-def test_a_bent_tools_spin_keeps_its_axis(tmp_path: Path) -> None:
+def test_a_bent_tools_spin_keeps_its_axis(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     # The bent tool: TCP z along the flange x, 10 cm out; a 60 deg spin about that axis.
     scenario = _scenario(tmp_path, "spin", {"target = 90.0": "target = 60.0"})
     summary, rec = guide(
@@ -110,7 +111,15 @@ def test_a_bent_tools_spin_keeps_its_axis(tmp_path: Path) -> None:
     spun = _true_rotation_deg(rec).max()
     assert spun > 40.0, spun
     swing = _axis_swing_deg(rec)
-    assert swing < 0.4, swing  # measured 0.21 deg (the target, 0.05 deg, is not met yet)
+    assert swing < 0.16, swing  # measured 0.116 deg (the target, 0.05 deg, is not met yet)
+    assert summary["group_switches"] == 0
+    # Negative control of the latched group: without it the hand's tilt moment takes over
+    # through a one-tick dip of the tapering spin under its dead-band (measured 0.211 deg,
+    # 2 switches; the numpy engine reads the module's constant at every step).
+    monkeypatch.setattr(controller, "LATCH_FRACTION", np.inf)
+    unlatched, rec = guide(tmp_path / "unlatched", scenario=scenario, tool=str(BENT_TOOL),
+                           robot_options=REALISTIC, guide_overrides={"engine": "numpy"})
+    assert _axis_swing_deg(rec) > 0.18 and unlatched["group_switches"] > 0
     # The negative control of the split about the tool's axis is the unit test
     # tests/test_true_precision.py::test_a_bent_tools_spin_is_a_spin_about_its_axis (about the
     # sensor's z the spin reads as a tilt: about 9 deg of swing on the ideal arm).

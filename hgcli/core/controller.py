@@ -270,6 +270,10 @@ def select_motion(
     return trans, rot, pending, pending_rot
 
 
+#: A rotation group stays chosen while its moment is above this fraction of the dead-band.
+LATCH_FRACTION = 0.5
+
+
 def rotation_threshold(params: AdmittanceParams, hand_force: float) -> float:
     """The rotation dead-band tau_r of eq. (19), grown by the moment a push of ``hand_force``
     [N] makes when it misses the grip point by up to ``grip_uncertainty`` [m] [N·m].
@@ -531,13 +535,18 @@ def step(
 
     axis = trans.axis if translating else groups.NO_AXIS
     rotation = rot.group if rotating else groups.Rotation.NONE
+    # The state keeps the chosen rotation group while its moment stays above a half of the
+    # dead-band, moving or not: a one-tick dip of a tapering spin under tau_r does not hand the
+    # choice to a rival without the hysteresis and the dwell (the hand's own tilt moment took
+    # a bent tool's spin over that way; docs/control.md).
+    latched = rot.group if rotating or norm(rot.moment) >= LATCH_FRACTION * tau_r else rotation
     new_state = ControlState(
         q_cmd=q_cmd,
         p_ref=p_ref,
         R_ref=R_ref,
         twist=np.concatenate([v * scale, w * scale]),
         axis=axis,
-        rotation=rotation,
+        rotation=latched,
         ff_wrench=ff,
         q_rest=state.q_rest,
         pending=pending,

@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 
 from hgcli.core import groups
 from hgcli.core.control_params import ControlParams, Mode
-from hgcli.core.controller import ControlState, StepResult
+from hgcli.core.controller import LATCH_FRACTION, ControlState, StepResult
 from hgcli.core.snapshot import KinematicsSnapshot
 from hgcli.core.spatial import Twist, Wrench
 
@@ -94,7 +94,8 @@ R_TWIST = 12  # 6
 R_SIGMA = 18
 R_DAMPING = 19
 R_SCALE = 20
-R_SIZE = 21
+R_ROTATING = 21  # 1.0 when the rotation group moves this tick (the result's group), else 0.0
+R_SIZE = 22
 
 # -- kinematics layout of snapshot_kernel: p_tcp, R_tcp, p_sensor, R_sensor, J (6 x n) -----
 K_PTCP = 0
@@ -233,14 +234,15 @@ def unpack(out: Array, n: int, previous: ControlState) -> StepResult:
     q_command = out[S_FIXED + 2 * n : r]
     x = out.tolist()  # the scalars, read once (an element of an array costs as much as this)
     axis = int(x[S_AXIS])
-    rotation = _ROTATIONS[int(x[S_ROT])]
+    latched = _ROTATIONS[int(x[S_ROT])]
+    rotation = latched if x[r + R_ROTATING] else groups.Rotation.NONE
     state = ControlState(
         q_cmd=out[S_FIXED : S_FIXED + n],
         p_ref=out[S_PREF : S_PREF + 3],
         R_ref=out[S_RREF : S_RREF + 9].reshape(3, 3),
         twist=out[S_TWIST : S_TWIST + 6],
         axis=axis,
-        rotation=rotation,
+        rotation=latched,
         ff_wrench=out[S_FF : S_FF + 6] if x[S_HASFF] else None,
         q_rest=previous.q_rest,
         pending=(int(x[S_PEND]), int(x[S_PEND + 1])),
@@ -916,7 +918,9 @@ def step_kernel(
         out[res + R_TWIST + i] = twist[i] * scale
         out[res + R_TWIST + 3 + i] = twist[3 + i] * scale
     out[S_AXIS] = axis if translating else -1
-    out[S_ROT] = group if rotating else 0
+    # the chosen group is kept while its moment is above LATCH_FRACTION of tau_r (controller.step)
+    out[S_ROT] = group if (rotating or _norm3(rot) >= LATCH_FRACTION * tau_r) else 0
+    out[res + R_ROTATING] = 1.0 if rotating else 0.0
     out[S_HASREST] = S[S_HASREST]
     for i in range(n):
         out[S_FIXED + n + i] = S[S_FIXED + n + i]
