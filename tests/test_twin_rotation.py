@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from hgcli.core import controller
-from hgcli.core.spatial import quat_wxyz_to_matrix, rotation_angle
+from hgcli.core.spatial import matrix_to_quat_wxyz, quat_wxyz_to_matrix, rotation_angle
 from hgcli.recording import Recording
 from tests.sim_runs import guide
 
@@ -126,3 +126,41 @@ def test_a_bent_tools_spin_keeps_its_axis(tmp_path: Path, monkeypatch: pytest.Mo
 
 
 BENT_TOOL = Path(__file__).parent / "data" / "tool_bent.toml"
+
+
+def _twist_deg(rec: Recording) -> float:
+    """The largest true turn of the tool about its own axis (TCP z) since the start [deg]:
+    the twist of the swing-twist decomposition of the relative rotation."""
+    R0 = quat_wxyz_to_matrix(rec.true_tcp_quaternion[0])
+    twists = []
+    for q in rec.true_tcp_quaternion[::5]:
+        w, _, _, z = matrix_to_quat_wxyz(R0.T @ quat_wxyz_to_matrix(q))
+        twists.append(np.degrees(2.0 * np.arctan2(abs(z), abs(w))))
+    return float(max(twists))
+
+
+def _tilt_twist(tmp_path: Path, name: str, tool: str, direction: str,
+                overrides: dict | None = None) -> float:
+    replace = {"target = 30.0": "target = 25.0",
+               "direction = [1.0, 0.0, 0.0]": f"direction = {direction}"}
+    scenario = _scenario(tmp_path, "tilt", replace)
+    summary, rec = guide(tmp_path / name, scenario=scenario, tool=tool, robot_options=REALISTIC,
+                         guide_overrides=overrides)
+    assert summary["reason"] == "scenario complete"
+    return _twist_deg(rec)
+
+
+def test_a_bent_tools_tilt_twists_it_no_more_than_a_straight_tools(tmp_path: Path) -> None:
+    # 25 deg tilts about the two base axes perpendicular to each tool's axis at the start
+    # (straight: down, -z; bent: along -x). Measured: straight 0.143 deg (about x) and 0.417
+    # (about y); bent 0.062 (about y) and 0.204 (about z).
+    straight = max(_tilt_twist(tmp_path, f"straight{i}", "default", d)
+                   for i, d in enumerate(["[1.0, 0.0, 0.0]", "[0.0, 1.0, 0.0]"]))
+    bent = max(_tilt_twist(tmp_path, f"bent{i}", str(BENT_TOOL), d)
+               for i, d in enumerate(["[0.0, 1.0, 0.0]", "[0.0, 0.0, 1.0]"]))
+    assert bent <= straight, (bent, straight)
+    assert bent < 0.4  # measured 0.204 deg
+    # Negative control: the plain admittance turns the bent tool with the hand's stray moments
+    # (measured 2.06 deg about its axis during the same tilt about z).
+    free = _tilt_twist(tmp_path, "free", str(BENT_TOOL), "[0.0, 0.0, 1.0]", {"mode": "free"})
+    assert free > 1.0
