@@ -140,7 +140,7 @@ def _run_guide(req: GuideRequest) -> dict[str, Any]:
     alpha = loop.low_pass_factor(req.guide.wrench_cutoff_hz, 1.0 / req.guide.rate_hz)
     check = None
     try:
-        with robot, source, loop.sigterm_stops():
+        with loop.frozen_heap(), robot, source, loop.sigterm_stops():
             def make_law() -> loop.ControlLaw:
                 return loop.ControlLaw(kinematics, params, req.guide.hold.feedback, alpha)
 

@@ -231,15 +231,24 @@ class RunOutcome:
 def frozen_heap() -> Iterator[None]:
     """Collect once and freeze everything alive, for the duration of the block (see run()).
 
-    Also used around a whole session (``hgcli.calibration.run``): entered before the robot is
-    opened, the collection there finds the process's heap still small to walk, and the one
-    that run() makes before its first tick then finds it frozen and takes microseconds."""
+    Also used around a whole session (``hgcli.calibration.run``, ``hgcli.guiding``): entered
+    before the robot is opened, the full collection (80-100 ms once numba, MuJoCo and
+    Pinocchio are loaded: an FRI controller at 5 ms counts that as missed answers) happens
+    while no peer waits, and the ones that run() makes before each loop then walk only what
+    is new (microseconds). Nested blocks unfreeze only when the outermost ends."""
+    global _frozen_depth
     gc.collect()
     gc.freeze()
+    _frozen_depth += 1
     try:
         yield
     finally:
-        gc.unfreeze()
+        _frozen_depth -= 1
+        if _frozen_depth == 0:
+            gc.unfreeze()
+
+
+_frozen_depth = 0
 
 
 @contextlib.contextmanager

@@ -102,3 +102,33 @@ def test_the_laws_input_low_pass() -> None:
     assert out.wrench.as_array() == pytest.approx(np.full(6, 1.0 - np.exp(-1.0)), abs=0.01)
     law.wrench_alpha = 1.0  # off: the sample itself
     assert law._filtered(step) is step
+
+
+def test_frozen_heap_nests_and_a_guide_session_collects_the_whole_heap_only_before(
+    tmp_path, monkeypatch  # noqa: ANN001
+) -> None:
+    """A full collection walks the whole heap (80-100 ms with numba, MuJoCo and Pinocchio
+    loaded): `hg guide` makes it before the robot is opened; the tool check's loop and the run's
+    loop then collect on a frozen heap (an FRI controller at 5 ms saw the stalls as a POOR
+    connection and ended the overlay after the tool check)."""
+    import gc
+
+    from sim_runs import guide
+
+    with loop.frozen_heap():
+        with loop.frozen_heap():
+            pass
+        assert gc.get_freeze_count() > 0  # the inner block left the outer's heap frozen
+    assert gc.get_freeze_count() == 0
+    frozen_at_collect: list[int] = []
+    collect = gc.collect
+
+    def counting_collect(*args):  # noqa: ANN002, ANN202
+        frozen_at_collect.append(gc.get_freeze_count())
+        return collect(*args)
+
+    monkeypatch.setattr(gc, "collect", counting_collect)
+    summary, _ = guide(tmp_path, scenario="hands-off", duration=0.3)
+    assert summary["ok"], summary["reason"]
+    assert len(frozen_at_collect) >= 3  # the session, the tool check, the run
+    assert frozen_at_collect[0] == 0 and min(frozen_at_collect[1:]) > 0, frozen_at_collect
