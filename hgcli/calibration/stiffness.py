@@ -246,7 +246,7 @@ def identify_on(
     context = PluginContext(tool=tool, period=period, seed=seed)
     plugins = session.make_plugins(robot_name, wrench_name, context, robot_options, wrench_options)
     kinematics = session.make_kinematics(tool, plugins.robot.model_path)
-    with plugins.robot, plugins.source:
+    with loop.frozen_heap(), plugins.robot, plugins.source:  # collected before the robot opens
         nominal = session.joint_stiffness(guide, plugins.robot.robot_model.limits)
         result = measure(
             plugins.robot, plugins.source, kinematics, nominal, context.period, settings
