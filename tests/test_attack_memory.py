@@ -70,7 +70,10 @@ def test_only_clean_read_only_mappings_are_dropped() -> None:
                 current = (start, end, fields[1])
             elif current and (current[0], current[1]) in chosen:
                 assert "w" not in current[2]
-                if head in ("Anonymous:", "Private_Dirty:"):
+                # No copied-on-write page (Anonymous): what madvise drops is read again from
+                # the file. Private_Dirty may be non-zero: the page cache's own dirty pages of a
+                # library written moments ago (a fresh install), kept by the page cache.
+                if head == "Anonymous:":
                     assert int(line.split()[1]) == 0, (current, line)
 
 
