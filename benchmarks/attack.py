@@ -67,6 +67,16 @@ HOSTILE_VALUES = [
 HG = [sys.executable, "-m", "hgcli.cli.main"]
 
 
+def _interrupt(sim: subprocess.Popen[str]) -> None:
+    """Ctrl-C a simulator, as a user ends it; killed if it has not ended 15 s later."""
+    sim.send_signal(signal.SIGINT)
+    try:
+        sim.wait(15)
+    except subprocess.TimeoutExpired:
+        sim.kill()
+        sim.wait()
+
+
 def hg(args: list[str], cwd: Path) -> tuple[str, str]:
     """Run ``hg args``; returns (class, first line of stderr)."""
     try:
@@ -559,12 +569,7 @@ def fri_attacks(n: int, tmp: Path, rng: random.Random, note) -> None:  # type: i
         with contextlib.suppress(subprocess.TimeoutExpired):
             sim.wait(15)
         if sim.poll() is None:
-            sim.send_signal(signal.SIGINT)
-            try:
-                sim.wait(15)
-            except subprocess.TimeoutExpired:
-                sim.kill()
-                sim.wait()
+            _interrupt(sim)
         if hung is not None:
             note(klass, hung)
             continue
@@ -674,12 +679,7 @@ def netft_attacks(n: int, tmp: Path, rng: random.Random, note) -> None:  # type:
                         sent += 1
                 time.sleep(0.005)
         hung = run.finish()
-        sim.send_signal(signal.SIGINT)
-        try:
-            sim.wait(15)
-        except subprocess.TimeoutExpired:
-            sim.kill()
-            sim.wait()
+        _interrupt(sim)
         if hung is not None:
             note(klass, hung)
             continue
