@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hgcli.core.toolcheck import G, UnattendedMotion, check_at_rest
+from hgcli.core.toolcheck import G, SlidingMoments, UnattendedMotion, check_at_rest
 
 DOWN = np.array([0.0, 0.0, -1.0])
 
@@ -119,3 +119,38 @@ def test_a_hand_that_takes_hold_of_a_tool_at_rest_moves_the_anchor() -> None:
     m = UnattendedMotion(max_distance=0.05, window=300, min_std=0.15, rest_force=3.0)
     m.update(np.zeros(3), np.zeros(3))  # hands off first
     assert steady_motion(m, np.array([0.0, 0.0, -15.0]), 0.06, 2000, tremor=0.5) is None
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    window=st.integers(1, 40),
+    values=st.lists(
+        st.lists(st.floats(-200.0, 200.0, allow_nan=False), min_size=3, max_size=3),
+        min_size=1,
+        max_size=150,
+    ),
+)
+def test_sliding_moments_are_the_windows_mean_and_std(
+    window: int, values: list[list[float]]
+) -> None:
+    m = SlidingMoments(window, 3)
+    for k, v in enumerate(values):
+        m.push(np.array(v))
+        last = np.array(values[max(0, k + 1 - window) : k + 1])
+        assert m.full == (k + 1 >= window)
+        np.testing.assert_allclose(m.mean(), last.mean(axis=0), rtol=0.0, atol=1e-9)
+        # the variance to the rounding of sums of squares of up to 200 N (the std's square
+        # root would magnify a 1e-11 rounding of a zero variance to 3e-6)
+        np.testing.assert_allclose(m.std() ** 2, last.var(axis=0), rtol=0.0, atol=1e-8)
+
+
+def test_sliding_moments_forget_what_left_the_window() -> None:
+    # Negative control: a window that kept the oldest value (the sums never decremented) would
+    # report the 100 N outlier's spread long after it left.
+    m = SlidingMoments(10, 3)
+    m.push(np.array([100.0, 0.0, 0.0]))
+    for _ in range(10):
+        m.push(np.array([1.0, 2.0, 3.0]))
+    np.testing.assert_array_equal(m.std(), np.zeros(3))
+    np.testing.assert_allclose(m.mean(), [1.0, 2.0, 3.0], rtol=0.0, atol=1e-12)
+    assert not np.allclose(np.std([[100.0, 0, 0]] + [[1.0, 2, 3]] * 10, axis=0), 0.0)

@@ -13,7 +13,6 @@ runaway of a wrong tool file: the arm sinks under the weight the file does not k
 
 from __future__ import annotations
 
-from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -121,6 +120,56 @@ def check_at_rest(
     return RestCheck(ok, reason, f, t, sf, st, f_lim, t_lim, mass)
 
 
+class SlidingMoments:
+    """The mean and (population) standard deviation of the last ``window`` vectors pushed, per
+    component, in O(1) a push: running sums of the values and of their squares, recomputed
+    from the stored window once per ``window`` pushes so that rounding cannot accumulate.
+
+    ``np.std`` of the whole window every tick costs O(window) (a 300 x 3 array at 1 kHz: the
+    unattended-motion monitor's share of the tick was larger than the control law's).
+    """
+
+    def __init__(self, window: int, size: int) -> None:
+        if window < 1:
+            raise ValueError("window must be at least 1")
+        self._values = np.zeros((window, size))
+        self._sum = np.zeros(size)
+        self._sq = np.zeros(size)
+        self._next = 0
+        self._count = 0
+
+    @property
+    def full(self) -> bool:
+        """Whether ``window`` vectors have been pushed."""
+        return self._count == self._values.shape[0]
+
+    def push(self, value: Array) -> None:
+        """Add one vector; once full, the oldest leaves."""
+        i = self._next
+        if self.full:
+            old = self._values[i]
+            self._sum -= old
+            self._sq -= old * old
+        else:
+            self._count += 1
+        self._values[i] = value
+        self._sum += value
+        self._sq += value * value
+        self._next = (i + 1) % self._values.shape[0]
+        if self._next == 0:  # once a window: the exact sums again
+            self._sum = self._values.sum(axis=0)
+            self._sq = (self._values * self._values).sum(axis=0)
+
+    def mean(self) -> Array:
+        """Per component, over the vectors in the window (at least one pushed)."""
+        return self._sum / self._count
+
+    def std(self) -> Array:
+        """Per component, ``np.std(window, axis=0)`` (ddof 0) up to rounding."""
+        m = self._sum / self._count
+        return np.sqrt(np.maximum(self._sq / self._count - m * m, 0.0))
+
+
 class UnattendedMotion:
     """Detects motion that no hand is causing: the tool moved more than ``max_distance`` [m]
     since the hand wrench last varied as a hand's does.
@@ -150,7 +199,7 @@ class UnattendedMotion:
         self.min_std = min_std
         self.rest_force = rest_force
         self._hands_off_seen = rest_force is None
-        self._forces: deque[Array] = deque(maxlen=window)
+        self._window = SlidingMoments(window, 3)
         self._anchor: Array | None = None
         self.reason: str | None = None
         self.distance = 0.0  # [m] from the anchor, last update
@@ -159,20 +208,20 @@ class UnattendedMotion:
         """One tick; returns the reason once tripped (and keeps it), else None."""
         p = np.asarray(p_tcp, dtype=float)
         force = np.asarray(hand_force, dtype=float)
-        self._forces.append(force)
+        self._window.push(force)
         if not self._hands_off_seen and self.rest_force is not None:
             self._hands_off_seen = bool(np.linalg.norm(force) < self.rest_force)
         if self._anchor is None:
             self._anchor = p.copy()
         self.distance = float(np.linalg.norm(p - self._anchor))
-        if len(self._forces) < (self._forces.maxlen or 0):
+        if not self._window.full:
             return None  # not a window yet: no evidence either way, the anchor stays
-        std = float(np.linalg.norm(np.std(np.asarray(self._forces), axis=0)))
+        std = float(np.linalg.norm(self._window.std()))
         if std >= self.min_std and self._hands_off_seen:
             self._anchor = p.copy()
             self.distance = 0.0
         if self.reason is None and self.distance > self.max_distance:
-            mean = float(np.linalg.norm(np.mean(np.asarray(self._forces), axis=0)))
+            mean = float(np.linalg.norm(self._window.mean()))
             if self._hands_off_seen:
                 why = (
                     f"under a steady {mean:.2f} N hand force (std {std:.3f} N, below "
@@ -193,4 +242,4 @@ class UnattendedMotion:
         return self.reason
 
 
-__all__ = ["G", "RestCheck", "UnattendedMotion", "check_at_rest"]
+__all__ = ["G", "RestCheck", "SlidingMoments", "UnattendedMotion", "check_at_rest"]
