@@ -12,6 +12,12 @@ from a datagram (:func:`sniff_framing`: a length prefix that matches and a CRC t
 Joint arrays are written unpacked (one tag per value, like the controller's own client) and
 read packed or unpacked; decoding checks that every joint array has exactly 7 finite values.
 Every way a datagram can be wrong raises :class:`FriDecodeError` with a ``kind`` to count.
+
+The hot path (:func:`decode_monitoring`, :func:`encode_command`) first tries
+:mod:`hg_iiwa.wire`, a reader and writer of the usual messages' bytes that takes a few
+microseconds instead of the generated classes' 60; whatever it does not fully understand goes
+through the generated classes (:func:`decode_monitoring_pb`, :func:`encode_command_pb`), so that
+values and errors are theirs.
 """
 
 from __future__ import annotations
@@ -46,6 +52,7 @@ from .messages import (
     SafetyState,
     SessionState,
 )
+from .wire import read_monitoring, write_command
 
 __all__ = [
     "FRI_VERSIONS",
@@ -53,7 +60,9 @@ __all__ = [
     "FriDecodeError",
     "decode_command",
     "decode_monitoring",
+    "decode_monitoring_pb",
     "encode_command",
+    "encode_command_pb",
     "encode_monitoring",
     "frame",
     "framing_for",
@@ -89,6 +98,9 @@ class FriDecodeError(HgError):
     def __init__(self, kind: str, detail: str) -> None:
         self.kind = kind
         super().__init__(f"{kind} FRI datagram: {detail}")
+
+
+_RAW = Framing.RAW
 
 
 def framing_for(version: str) -> Framing:
@@ -156,7 +168,10 @@ def unframe(datagram: bytes, framing: Framing) -> bytes:
 # ---- protobuf <-> typed ----------------------------------------------------------------------
 
 def _parse(message: Any, datagram: bytes, framing: Framing) -> Any:
-    payload = unframe(datagram, framing)
+    return _parse_payload(message, unframe(datagram, framing))
+
+
+def _parse_payload(message: Any, payload: bytes) -> Any:
     try:
         message.ParseFromString(payload)
     except DecodeError as err:
@@ -217,12 +232,29 @@ def _enum(kind: type[IntEnum], parent: Any, field: str) -> Any:
 
 
 def decode_monitoring(datagram: bytes, framing: Framing) -> Monitoring:
-    """A monitoring message from one datagram.
+    """A monitoring message from one datagram: :func:`hg_iiwa.wire.read_monitoring` if it
+    understands the bytes, else the generated classes (the same value or error either way).
 
     Raises:
         FriDecodeError: the datagram is not a valid monitoring message.
     """
-    m = _parse(pb.FRIMonitoringMessage(), datagram, framing)
+    payload = (datagram if framing is _RAW and len(datagram) <= MAX_DATAGRAM
+               else unframe(datagram, framing))
+    msg = read_monitoring(payload)
+    return _monitoring_from_pb(payload) if msg is None else msg
+
+
+def decode_monitoring_pb(datagram: bytes, framing: Framing) -> Monitoring:
+    """:func:`decode_monitoring` through the generated classes only: the reference.
+
+    Raises:
+        FriDecodeError: the datagram is not a valid monitoring message.
+    """
+    return _monitoring_from_pb(unframe(datagram, framing))
+
+
+def _monitoring_from_pb(payload: bytes) -> Monitoring:
+    m = _parse_payload(pb.FRIMonitoringMessage(), payload)
     h = m.header
     if h.messageIdentifier != MONITORING_ID:
         raise FriDecodeError("identifier", f"messageIdentifier {h.messageIdentifier:#x}, "
@@ -358,7 +390,19 @@ def decode_command(datagram: bytes, framing: Framing) -> Command:
 
 
 def encode_command(cmd: Command, framing: Framing) -> bytes:
-    """One datagram carrying ``cmd``; ``commandData`` only if it has content or is asked for."""
+    """One datagram carrying ``cmd``; ``commandData`` only if it has content or is asked for.
+
+    :func:`hg_iiwa.wire.write_command` writes the usual commands, the generated classes the rest
+    (the same bytes, or the same error).
+    """
+    payload = write_command(cmd)
+    if payload is None:
+        return encode_command_pb(cmd, framing)
+    return payload if framing is _RAW else frame(payload, framing)
+
+
+def encode_command_pb(cmd: Command, framing: Framing) -> bytes:
+    """:func:`encode_command` through the generated classes only: the reference."""
     m = pb.FRICommandMessage()
     m.header.messageIdentifier = cmd.message_identifier
     m.header.sequenceCounter = cmd.sequence
