@@ -37,7 +37,14 @@ _IN_LINE = "HGCLI_COMPILE_IN_LINE"  # set in the child that compiles (_compile_i
 _lock = threading.RLock()
 _kernels: Kernels | None = None
 
-__all__ = ["CACHE_ENV", "cache_dir", "fused_step", "kernels", "snapshot"]
+__all__ = [
+    "CACHE_ENV",
+    "MeasuredKinematics",
+    "cache_dir",
+    "fused_step",
+    "kernels",
+    "snapshot",
+]
 
 
 def cache_dir() -> Path:
@@ -76,6 +83,17 @@ class Kernels:
         self._options = {"nogil": True, "error_model": "numpy"}
         for name, _ in fused.KERNELS:  # what the kernels call: compiled into their callers
             self._namespace[name] = self._numba.njit(**self._options)(self._rebuilt(name))
+        self._namespace["_fma"] = _llvm_fma()
+
+    def entry_point(self, name: str) -> Any:
+        """The machine code's Python entry of the kernel ``name``, called without the
+        dispatcher's typing of its arguments (a few hundred ns an argument): for callers that
+        pass only float64 arrays of the signature's dimensions, which it does not check."""
+        key = "_entry_" + name
+        if key not in self.__dict__:
+            (overload,) = getattr(self, name).overloads.values()  # compiled for one signature
+            self.__dict__[key] = overload.entry_point
+        return self.__dict__[key]
 
     def _rebuilt(self, name: str) -> types.FunctionType:
         f = getattr(fused, name)
@@ -100,6 +118,27 @@ class Kernels:
                 self.__dict__[name] = dispatcher
                 log.debug("%s ready (cache %s)", name, self._numba.config.CACHE_DIR)
         return self.__dict__[name]
+
+
+def _llvm_fma() -> Any:
+    """``fused._fma`` compiled: LLVM's ``llvm.fma.f64`` (one rounding; the processor's
+    instruction where it has one), for the kernels that reproduce numpy's BLAS products."""
+    from llvmlite import ir
+    from numba.core import types as nbtypes
+    from numba.extending import intrinsic
+
+    @intrinsic
+    def fma(typingctx: Any, a: Any, b: Any, c: Any) -> Any:
+        signature = nbtypes.float64(nbtypes.float64, nbtypes.float64, nbtypes.float64)
+
+        def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
+            d = ir.DoubleType()
+            f = builder.module.declare_intrinsic("llvm.fma", [d], ir.FunctionType(d, [d, d, d]))
+            return builder.call(f, args)
+
+        return signature, codegen
+
+    return fma
 
 
 def _in_cache(dispatcher: Any, signature: str) -> bool:
@@ -211,7 +250,8 @@ def _clean_readonly_mappings(library: str) -> list[tuple[int, int]]:
 
 
 def _warm_up(k: Kernels, n: int = 7) -> None:
-    """One call of the control law's kernel, so that the first real tick finds it loaded."""
+    """One call of the control law's kernel (``tick_kernel``, both of what it does), so that
+    the first real tick finds it loaded; the other entry points load when first called."""
     eye = np.eye(4)
     J = np.zeros((6, n))
     J[:, :6] = np.eye(6)
@@ -222,8 +262,10 @@ def _warm_up(k: Kernels, n: int = 7) -> None:
     S = np.zeros(fused.state_size(n))
     S[fused.S_RREF : fused.S_RREF + 9] = np.eye(3).ravel()
     out = np.empty(fused.unpack_sizes(n)[0])
-    z3, R = np.zeros(3), np.eye(3)
-    k.step_flange_kernel(P, S, z3, z3, z3, R, z3, R, J, eye, J, eye, out)
+    K = np.empty(fused.K_J + 6 * n)
+    W = np.zeros(6)
+    k.tick_kernel(fused.TICK_MEASURED, P, S, W, K, eye, J, eye, eye, out)
+    k.tick_kernel(fused.TICK_STEP, P, S, W, K, eye, J, eye, eye, out)
 
 
 def fused_step(params: ControlParams) -> fused.FusedStep | None:
@@ -254,3 +296,63 @@ def snapshot(
         R_base_sensor=K[fused.K_RS : fused.K_RS + 9].reshape(3, 3),
         J_base_tcp=K[fused.K_J :].reshape(6, n),
     )
+
+
+def _snapshot_of(q: np.ndarray, K: np.ndarray, n: int) -> KinematicsSnapshot:
+    """The :class:`KinematicsSnapshot` whose arrays are views of ``K`` (layout ``fused.K_*``),
+    built without the frozen dataclass's ``__init__`` (one ``object.__setattr__`` a field:
+    a microsecond a tick); the same fields, the same object."""
+    s = object.__new__(KinematicsSnapshot)
+    s.__dict__.update(
+        q=q,
+        p_base_tcp=K[fused.K_PTCP : fused.K_PTCP + 3],
+        R_base_tcp=K[fused.K_RTCP : fused.K_RTCP + 9].reshape(3, 3),
+        p_base_sensor=K[fused.K_PS : fused.K_PS + 3],
+        R_base_sensor=K[fused.K_RS : fused.K_RS + 9].reshape(3, 3),
+        J_base_tcp=K[fused.K_J :].reshape(6, n),
+    )
+    return s
+
+
+class MeasuredKinematics:
+    """``Kinematics.compute`` for the compiled engine: the same snapshot, bit for bit (numpy's
+    arithmetic, ``fused.measured_kernel`` through ``fused.tick_kernel``), from
+    ``Kinematics.flange`` (Pinocchio) and one kernel call instead of a dozen numpy operations.
+
+    Args:
+        kinematics: a :class:`hgcli.kinematics.Kinematics` (its ``flange`` and tool frames).
+
+    :attr:`last` is the snapshot most recently returned and :attr:`last_packed` its arrays'
+    common buffer, which ``fused.step_measured_kernel`` reads in one argument.
+    """
+
+    def __init__(self, kinematics: Any) -> None:
+        self._flange = kinematics.flange
+        self._T_tcp = np.array(kinematics.T_flange_tcp, dtype=float)
+        self._T_sensor = np.array(kinematics.T_flange_sensor, dtype=float)
+        self.n = int(kinematics.nq)
+        self._size = fused.K_J + 6 * self.n
+        self._kernel = kernels().entry_point("tick_kernel")
+        self._scratch = np.empty(self._size)
+        self._unread = np.empty(0)
+        self.last: KinematicsSnapshot | None = None
+        self.last_packed = self._scratch
+
+    def __call__(self, q: np.ndarray) -> KinematicsSnapshot:
+        """The snapshot at joint positions ``q`` [rad] (its arrays are new: a tick keeps it)."""
+        q = np.array(q, dtype=float)
+        T, J = self._flange(q)
+        K = np.empty(self._size)
+        u = self._unread
+        self._kernel(fused.TICK_MEASURED, u, u, u, K, T, J, self._T_tcp, self._T_sensor, u)
+        self.last, self.last_packed = _snapshot_of(q, K, self.n), K
+        return self.last
+
+    def tcp_position(self, q: np.ndarray) -> np.ndarray:
+        """``Kinematics.compute(q).p_base_tcp``, bit for bit, in a buffer the next call
+        overwrites (the watchdog's following error reads it at once)."""
+        T, J = self._flange(np.asarray(q, dtype=float))
+        u = self._unread
+        self._kernel(fused.TICK_MEASURED, u, u, u, self._scratch, T, J, self._T_tcp,
+                     self._T_sensor, u)  # fmt: skip
+        return self._scratch[fused.K_PTCP : fused.K_PTCP + 3]

@@ -48,13 +48,16 @@ class Kinematics:
         self.nq = self.model.nq
 
     def flange(self, q: Array) -> tuple[Array, Array]:
-        """Flange pose (4x4) and its 6 x n Jacobian (base frame, at the flange origin)."""
+        """Flange pose (4x4) and its 6 x n Jacobian (base frame, at the flange origin).
+
+        The pose is the one ``updateFramePlacement`` returns (``data.oMf[frame]``, the same
+        object: indexing ``data.oMf`` from Python costs 2 us, a third of this call)."""
         pin.computeJointJacobians(self.model, self.data, q)
-        pin.updateFramePlacement(self.model, self.data, self._flange)
+        T = pin.updateFramePlacement(self.model, self.data, self._flange).homogeneous
         J = pin.getFrameJacobian(
             self.model, self.data, self._flange, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         )
-        return self.data.oMf[self._flange].homogeneous, J
+        return T, J
 
     def compute(self, q: Array) -> KinematicsSnapshot:
         """The snapshot the control law reads, at joint positions ``q`` [rad]."""

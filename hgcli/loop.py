@@ -95,10 +95,19 @@ class ControlLaw:
         self._wrench: Array | None = None
         self.state: controller.ControlState | None = None
         self._fused = None
+        #: with the compiled engine, ``Kinematics.compute``'s snapshots made faster (the same,
+        #: bit for bit: ``compiled.MeasuredKinematics``); :func:`run` computes the measured
+        #: kinematics with it, and the step then reads them in one array (a snapshot made
+        #: otherwise, e.g. under a commander that wraps this law, is packed first). None with
+        #: numpy; set to None, the compiled step takes the snapshot's arrays one by one.
+        self.measured_kinematics = None
         if params.engine == "compiled":
             from hgcli import compiled
 
             self._fused = compiled.fused_step(params)
+            if self._fused is not None:
+                self.measured_kinematics = compiled.MeasuredKinematics(kinematics)
+                self._T_flange_tcp = np.array(kinematics.T_flange_tcp, dtype=float)
         self.engine = "numpy" if self._fused is None else "compiled"
 
     def start(self, state: RobotState, kin: KinematicsSnapshot, sample: WrenchSample) -> None:
@@ -118,6 +127,17 @@ class ControlLaw:
         sample = self._filtered(sample)
         if self._fused is not None:  # the command's kinematics fused into the step
             T_flange, J_flange = self.kinematics.flange(self.state.q_cmd)
+            measured = self.measured_kinematics
+            if measured is not None:  # one kernel, loaded before the run, whatever made kin
+                from hgcli.core import fused
+
+                K = measured.last_packed if kin is measured.last else fused.pack_kinematics(kin)
+                result = self._fused.step_measured(
+                    self.state, sample.wrench, K, self.params, T_flange, J_flange,
+                    self._T_flange_tcp, self.feedback == "commanded",
+                )  # fmt: skip
+                self.state = result.state
+                return Command(result.q_command, result)
             result = self._fused.step_flange(
                 self.state, sample.wrench, kin, self.params, T_flange, J_flange,
                 self.kinematics.T_flange_tcp, self.feedback == "commanded",
@@ -269,6 +289,20 @@ def sigterm_stops() -> Iterator[None]:
         signal.signal(signal.SIGTERM, previous)
 
 
+def _kinematics_of(
+    kinematics: Kinematics, commander: Commander
+) -> tuple[Callable[[Array], KinematicsSnapshot], Callable[[Array], Array]]:
+    """What :func:`run` computes a tick's kinematics with: the snapshot at the measured joints,
+    and the TCP position of a command (the watchdog's following error). ``Kinematics.compute``,
+    or, for a compiled control law on the same kinematics, its ``measured_kinematics`` (the
+    same values, bit for bit, in a fraction of the time; the law's step then reads them
+    without repacking)."""
+    measured = getattr(commander, "measured_kinematics", None)
+    if measured is None or getattr(commander, "kinematics", None) is not kinematics:
+        return kinematics.compute, lambda q: kinematics.compute(q).p_base_tcp
+    return measured, measured.tcp_position
+
+
 @frozen_heap()
 def run(
     robot: RobotDriver,
@@ -304,8 +338,9 @@ def run(
     """
     source.bind(robot)
     where = joints or (lambda s: s.q)
+    at, tcp_at = _kinematics_of(kinematics, commander)
     state = robot.read()
-    kin = kinematics.compute(where(state))
+    kin = at(where(state))
     try:
         first_sample = source.read(state, kin)
     except WrenchSourceError as err:
@@ -328,7 +363,7 @@ def run(
                     previous_time = state.time
                 start = time.perf_counter()
                 if index > 0:
-                    kin = kinematics.compute(where(state))
+                    kin = at(where(state))
                 reason = should_stop(state) or commander.finished
                 if reason:
                     outcome.reason = reason
@@ -351,7 +386,7 @@ def run(
                     outcome.reason = "the commander produced a non-finite command"
                     outcome.ok = False
                     break
-                sent = kinematics.compute(last_command).p_base_tcp
+                sent = tcp_at(last_command)
                 following = float(np.linalg.norm(sent - kin.p_base_tcp))
                 alarm = watchdog.check(state, sample, command.result, frozen, following)
                 if alarm:

@@ -20,6 +20,7 @@ the same quantities as the SVD of ``ik.damped_pseudo_inverse`` (to rounding).
 from __future__ import annotations
 
 import math
+from fractions import Fraction
 
 import numpy as np
 from numpy.typing import NDArray
@@ -111,6 +112,7 @@ __all__ = [
     "KERNELS",
     "FusedStep",
     "compiles",
+    "pack_kinematics",
     "pack_params",
     "pack_state",
     "params_size",
@@ -118,6 +120,9 @@ __all__ = [
     "state_size",
     "step_flange_kernel",
     "step_kernel",
+    "step_measured_kernel",
+    "measured_kernel",
+    "tick_kernel",
     "unpack",
     "unpack_sizes",
 ]
@@ -225,18 +230,35 @@ def pack_state(state: object, n: int) -> Array:
     return S
 
 
+def pack_kinematics(kin: KinematicsSnapshot) -> Array:
+    """A :class:`KinematicsSnapshot`'s arrays as the flat array the kernels read (layout
+    ``K_*``: what :func:`measured_kernel` writes), for a snapshot made elsewhere."""
+    n = np.shape(kin.J_base_tcp)[1]
+    K = np.empty(K_J + 6 * n)
+    K[K_PTCP : K_PTCP + 3] = kin.p_base_tcp
+    K[K_RTCP : K_RTCP + 9] = np.ravel(kin.R_base_tcp)
+    K[K_PS : K_PS + 3] = kin.p_base_sensor
+    K[K_RS : K_RS + 9] = np.ravel(kin.R_base_sensor)
+    K[K_J:] = np.ravel(kin.J_base_tcp)
+    return K
+
+
 _ROTATIONS = (groups.Rotation.NONE, groups.Rotation.TILT, groups.Rotation.SPIN)
 
 
 def unpack(out: Array, n: int, previous: ControlState) -> StepResult:
-    """The :class:`StepResult` of a step kernel's output (its arrays are views of ``out``)."""
+    """The :class:`StepResult` of a step kernel's output (its arrays are views of ``out``).
+
+    Built for the tick (this is most of the compiled step's Python): the scalars read in one
+    ``tolist``, the frozen :class:`ControlState` filled without its ``__init__`` (which sets
+    each of its 12 fields through ``object.__setattr__``), the named tuples by
+    ``tuple.__new__``: the same objects, field for field, as the plain constructors give."""
     r = S_FIXED + 3 * n
     q_command = out[S_FIXED + 2 * n : r]
     x = out.tolist()  # the scalars, read once (an element of an array costs as much as this)
     axis = int(x[S_AXIS])
     latched = _ROTATIONS[int(x[S_ROT])]
-    rotation = latched if x[r + R_ROTATING] else groups.Rotation.NONE
-    state = ControlState(
+    state = _new_state(
         q_cmd=out[S_FIXED : S_FIXED + n],
         p_ref=out[S_PREF : S_PREF + 3],
         R_ref=out[S_RREF : S_RREF + 9].reshape(3, 3),
@@ -250,19 +272,31 @@ def unpack(out: Array, n: int, previous: ControlState) -> StepResult:
         sigma=x[S_SIGMA],
         q_sent=q_command,
     )
-    return StepResult(
-        state=state,
-        q_command=q_command,
-        hand_in_sensor=Wrench(out[r + R_HAND : r + R_HAND + 3], out[r + R_HAND + 3 : r + 6]),
-        force_cmd_base=out[r + R_FORCE : r + R_FORCE + 3],
-        moment_cmd_base=out[r + R_MOMENT : r + R_MOMENT + 3],
-        twist=Twist(out[r + R_TWIST : r + R_TWIST + 3], out[r + R_TWIST + 3 : r + R_TWIST + 6]),
-        axis=axis,
-        rotation=rotation,
-        sigma_min=x[r + R_SIGMA],
-        damping=x[r + R_DAMPING],
-        speed_scale=x[r + R_SCALE],
-    )
+    return _tuple_new(StepResult, (
+        state,
+        q_command,
+        _tuple_new(Wrench, (out[r + R_HAND : r + R_HAND + 3], out[r + R_HAND + 3 : r + 6])),
+        out[r + R_FORCE : r + R_FORCE + 3],
+        out[r + R_MOMENT : r + R_MOMENT + 3],
+        _tuple_new(Twist, (out[r + R_TWIST : r + R_TWIST + 3],
+                           out[r + R_TWIST + 3 : r + R_TWIST + 6])),
+        axis,
+        latched if x[r + R_ROTATING] else groups.Rotation.NONE,
+        x[r + R_SIGMA],
+        x[r + R_DAMPING],
+        x[r + R_SCALE],
+    ))  # fmt: skip
+
+
+_tuple_new = tuple.__new__
+
+
+def _new_state(**fields: object) -> ControlState:
+    """A :class:`ControlState` of exactly ``fields`` (all of them), past the frozen
+    dataclass's ``__init__``: the object its constructor would build."""
+    state = object.__new__(ControlState)
+    state.__dict__.update(fields)
+    return state
 
 
 class FusedStep:
@@ -284,6 +318,7 @@ class FusedStep:
         self._n = 0
         self._state: ControlState | None = None
         self._S = np.zeros(0)
+        self._W = np.empty(6)  # the raw wrench, read by the kernel within the call
 
     def _packed(
         self, state: ControlState, params: ControlParams, feedback_commanded: bool
@@ -355,6 +390,45 @@ class FusedStep:
         except TypeError:
             kernel(*(np.asarray(a, dtype=float) for a in args), out)
         return self._finish(out, n, state)
+
+    def step_measured(
+        self,
+        state: ControlState,
+        wrench_in_sensor: Wrench,
+        K: Array,
+        params: ControlParams,
+        T_base_flange: Array,
+        J_flange: Array,
+        T_flange_tcp: Array,
+        feedback_commanded: bool = False,
+    ) -> StepResult:
+        """:meth:`step_flange` with the measured kinematics given as :func:`measured_kernel`'s
+        output ``K`` (the buffer of the snapshot's arrays): the same result, with the kernel
+        (:func:`tick_kernel`) given no per-field arrays and called past the dispatcher's
+        typing where the kernels offer that (``entry_point``: every argument is then a float64
+        array made here, by Pinocchio, or by :func:`measured_kernel`/:func:`pack_kinematics`;
+        ``T_flange_tcp`` must be one)."""
+        P, S, n = self._packed(state, params, feedback_commanded)
+        out = np.empty(S_FIXED + 3 * n + R_SIZE)
+        W = self._W
+        W[:3] = wrench_in_sensor.force  # also converts: the kernel reads float64
+        W[3:] = wrench_in_sensor.torque
+        self._tick(TICK_STEP, P, S, W, K, T_base_flange, J_flange, T_flange_tcp, T_flange_tcp,
+                   out)  # fmt: skip
+        return self._finish(out, n, state)
+
+    @property
+    def _tick(self) -> object:
+        """:func:`tick_kernel`: its entry point where the kernels offer one, else itself."""
+        kernel = self.__dict__.get("_tick_kernel")
+        if kernel is None:
+            entry = getattr(self._kernels, "entry_point", None)
+            kernel = (
+                entry("tick_kernel") if entry is not None
+                else self._kernels.tick_kernel  # type: ignore[attr-defined]
+            )  # fmt: skip
+            self.__dict__["_tick_kernel"] = kernel
+        return kernel
 
 
 # -- small algebra (3-vectors, row-major 3 x 3 in flat arrays) --------------------------------
@@ -1003,8 +1077,116 @@ def step_flange_kernel(
         step_kernel(P, S, force, torque, p_tcp, R_tcp, p_s, R_s, J_m, p_tcp, R_tcp, J_c, out)
 
 
+# -- the measured kinematics, as numpy computes them ----------------------------------------
+
+
+def _fma(a: float, b: float, c: float) -> float:
+    """a * b + c rounded once (IEEE 754 fused multiply-add); ``hgcli.compiled`` binds LLVM's
+    ``llvm.fma.f64`` in its place (this one, exact in rationals, is for the uncompiled runs)."""
+    if not (math.isfinite(a) and math.isfinite(b) and math.isfinite(c)):
+        return a * b + c
+    return float(Fraction(a) * Fraction(b) + Fraction(c))
+
+
+def _matmul_row(A: Array, r: int, B: Array, c: int, m: int) -> float:
+    """(A B)[r, c] over the first ``m`` terms as numpy's matmul gives it for these small
+    contiguous float64 matrices (OpenBLAS's dgemm: one fused multiply-add per term, from zero,
+    in index order), so that :func:`measured_kernel` reproduces ``Kinematics.compute``."""
+    acc = 0.0
+    for k in range(m):
+        acc = _fma(A[r, k], B[k, c], acc)
+    return acc
+
+
+def _frame_as_numpy(T_flange: Array, T_flange_x: Array, p: Array, R: Array) -> None:
+    """The pose of frame x, ``T_flange @ T_flange_x``, as numpy's 4 x 4 product computes it."""
+    for r in range(3):
+        for c in range(3):
+            R[r, c] = _matmul_row(T_flange, r, T_flange_x, c, 4)
+        p[r] = _matmul_row(T_flange, r, T_flange_x, 3, 4)
+
+
+def measured_kernel(T_flange: Array, J_flange: Array, T_flange_tcp: Array,
+                    T_flange_sensor: Array, out: Array) -> None:  # fmt: skip
+    """``Kinematics.compute``'s snapshot arrays from the flange pose and Jacobian, into ``out``
+    (layout ``K_*``), with its arithmetic: the products as numpy's matmul computes them
+    (:func:`_matmul_row`), J_lin - [p_tcp - p_flange]x J_ang with [o]x as ``spatial.skew``
+    builds it. The same values, bit for bit, as the numpy snapshot where numpy's BLAS is the
+    one this was checked with (``tests/test_tick_fast.py``), and to rounding elsewhere."""
+    n = J_flange.shape[1]
+    p = np.empty(3)
+    R = np.empty((3, 3))
+    _frame_as_numpy(T_flange, T_flange_tcp, p, R)
+    for i in range(3):
+        out[K_PTCP + i] = p[i]
+        for c in range(3):
+            out[K_RTCP + 3 * i + c] = R[i, c]
+    o0 = p[0] - T_flange[0, 3]
+    o1 = p[1] - T_flange[1, 3]
+    o2 = p[2] - T_flange[2, 3]
+    S = np.empty((3, 3))  # spatial.skew(o)
+    S[0, 0], S[0, 1], S[0, 2] = 0.0, -o2, o1
+    S[1, 0], S[1, 1], S[1, 2] = o2, 0.0, -o0
+    S[2, 0], S[2, 1], S[2, 2] = -o1, o0, 0.0
+    A = np.empty((3, n))
+    for r in range(3):
+        for c in range(n):
+            A[r, c] = J_flange[3 + r, c]
+    for r in range(3):
+        for c in range(n):
+            out[K_J + r * n + c] = J_flange[r, c] - _matmul_row(S, r, A, c, 3)
+            out[K_J + (3 + r) * n + c] = J_flange[3 + r, c]
+    _frame_as_numpy(T_flange, T_flange_sensor, p, R)
+    for i in range(3):
+        out[K_PS + i] = p[i]
+        for c in range(3):
+            out[K_RS + 3 * i + c] = R[i, c]
+
+
+def step_measured_kernel(P: Array, S: Array, W: Array, K: Array, T_flange_cmd: Array,
+                         J_flange_cmd: Array, T_flange_tcp: Array, out: Array) -> None:  # fmt: skip
+    """:func:`step_flange_kernel` with fewer arguments: the raw wrench as one array ``W``
+    (force, torque) and the measured kinematics as :func:`measured_kernel`'s output ``K``.
+
+    The same step, value for value: the arrays are the ones :func:`step_flange_kernel` would
+    be given, copied out of ``K`` (each argument costs the caller's dispatch about as much as
+    a kernel's whole arithmetic)."""
+    n = J_flange_cmd.shape[1]
+    R_tcp = np.empty((3, 3))
+    R_s = np.empty((3, 3))
+    for r in range(3):
+        for c in range(3):
+            R_tcp[r, c] = K[K_RTCP + 3 * r + c]
+            R_s[r, c] = K[K_RS + 3 * r + c]
+    J_m = np.empty((6, n))
+    for r in range(6):
+        for c in range(n):
+            J_m[r, c] = K[K_J + r * n + c]
+    step_flange_kernel(
+        P, S, W[0:3], W[3:6], K[K_PTCP : K_PTCP + 3], R_tcp, K[K_PS : K_PS + 3], R_s, J_m,
+        T_flange_cmd, J_flange_cmd, T_flange_tcp, out,
+    )  # fmt: skip
+
+
+TICK_MEASURED = 0  # tick_kernel's ``what``: measured_kernel
+TICK_STEP = 1  # step_measured_kernel
+
+
+def tick_kernel(what: int, P: Array, S: Array, W: Array, K: Array, T_flange: Array,
+                J_flange: Array, T_flange_tcp: Array, T_flange_sensor: Array,
+                out: Array) -> None:  # fmt: skip
+    """The loop's two kernels behind one entry point (one machine code to load before a run):
+    ``what`` :data:`TICK_MEASURED`, :func:`measured_kernel` into ``K`` (at the measured
+    joints' flange pose and Jacobian); :data:`TICK_STEP`, :func:`step_measured_kernel` into
+    ``out`` (at the command's). The arguments the one does not read are passed unread."""
+    if what == 0:
+        measured_kernel(T_flange, J_flange, T_flange_tcp, T_flange_sensor, K)
+    else:
+        step_measured_kernel(P, S, W, K, T_flange, J_flange, T_flange_tcp, out)
+
+
 #: The functions a caller of the kernels calls (the others are called by them).
-ENTRY_POINTS = ("step_kernel", "step_flange_kernel", "snapshot_kernel")
+ENTRY_POINTS = ("step_kernel", "step_flange_kernel", "snapshot_kernel", "tick_kernel")
 
 #: The functions to compile, callees first, with their signatures (numba's notation).
 KERNELS = (
@@ -1049,5 +1231,21 @@ KERNELS = (
         "void(float64[:], float64[:], float64[:], float64[:], float64[:], float64[:, :],"
         " float64[:], float64[:, :], float64[:, :], float64[:, :], float64[:, :],"
         " float64[:, :], float64[:])",
+    ),
+    ("_matmul_row", "float64(float64[:, :], int64, float64[:, :], int64, int64)"),
+    ("_frame_as_numpy", "void(float64[:, :], float64[:, :], float64[:], float64[:, :])"),
+    (
+        "measured_kernel",
+        "void(float64[:, :], float64[:, :], float64[:, :], float64[:, :], float64[:])",
+    ),
+    (
+        "step_measured_kernel",
+        "void(float64[:], float64[:], float64[:], float64[:], float64[:, :], float64[:, :],"
+        " float64[:, :], float64[:])",
+    ),
+    (
+        "tick_kernel",
+        "void(int64, float64[:], float64[:], float64[:], float64[:], float64[:, :],"
+        " float64[:, :], float64[:, :], float64[:, :], float64[:])",
     ),
 )
