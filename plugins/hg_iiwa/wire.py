@@ -61,8 +61,10 @@ _PACKED = struct.Struct(f"<{N_JOINTS}d")
 _WRENCH = struct.Struct("<6d")
 _DOUBLE = struct.Struct("<d")
 
-#: One-byte varints 0 ... 127.
+#: One-byte varints 0 ... 127; two and three bytes.
 _SMALL = tuple(bytes((v,)) for v in range(0x80))
+_TWO = struct.Struct("BB")
+_THREE = struct.Struct("BBB")
 
 
 def _varint_bytes(value: int) -> bytes:
@@ -70,7 +72,9 @@ def _varint_bytes(value: int) -> bytes:
     if value < 0x80:
         return _SMALL[value]
     if value < 0x4000:
-        return bytes((value & 0x7F | 0x80, value >> 7))
+        return _TWO.pack(value & 0x7F | 0x80, value >> 7)
+    if value < 0x200000:
+        return _THREE.pack(value & 0x7F | 0x80, value >> 7 & 0x7F | 0x80, value >> 14)
     out = bytearray()
     while value >= 0x80:
         out.append((value & 0x7F) | 0x80)
@@ -250,8 +254,8 @@ def read_monitoring(p: bytes) -> Monitoring | None:
 
 
 #: Layouts of recent messages by payload length (most recent first, at most 4 per length):
-#: (mask, expected, exponents, ones, carries, counters, blocks, shape, rows, tracking, force,
-#: fields, ipo fields). A message whose bytes under ``mask`` equal ``expected`` has the very
+#: (mask, expected, exponents, ones, carries, counters, blocks, shape, rows, ipo row, tracking,
+#: force, fields, ipo fields). A message whose bytes under ``mask`` equal ``expected`` has the very
 #: bytes of the remembered one everywhere but in the values of its counters and time stamp
 #: (varints of the same lengths) and of its doubles, so that every other field is the remembered
 #: one's (``fields``, ``ipo fields``: the messages' dictionaries).
@@ -262,8 +266,8 @@ _MAX_LAYOUTS = 64
 def _from_layout(p: bytes, x: int, layout: tuple[Any, ...]) -> Monitoring | None:
     """The message ``p`` (its bytes as the integer ``x``) of a remembered ``layout``, or None if
     one of its joint or force values is not finite."""
-    (_, _, exponents, ones, carries, counters, blocks, shape, rows, tracking, force, fields,
-     ipo_fields) = layout
+    (_, _, exponents, ones, carries, counters, blocks, shape, rows, ipo_row, tracking, force,
+     fields, ipo_fields) = layout
     if ((x & exponents) + ones) & carries:
         return None
     d = fields.copy()
@@ -274,7 +278,7 @@ def _from_layout(p: bytes, x: int, layout: tuple[Any, ...]) -> Monitoring | None
         d["timestamp"] = (_varint(p, sec_at)[0], _varint(p, nsec_at)[0])
     if force:
         d["external_force"] = _array(_WRENCH.unpack_from(p, force))
-    if rows:
+    if shape:
         a, b, c = blocks
         data = p[a:b] if c < 0 else p[a:b] + p[c:c + 65] if a < b else p[c:c + 65]
         values = _ndarray(shape, _F8, data, 3, _BLOCK_STRIDES).copy()
@@ -282,8 +286,8 @@ def _from_layout(p: bytes, x: int, layout: tuple[Any, ...]) -> Monitoring | None
             d[name] = values[r]
     if ipo_fields is not None:
         e = ipo_fields.copy()
-        if "q_ipo" in d:
-            e["q_ipo"] = d.pop("q_ipo")
+        if ipo_row >= 0:
+            e["q_ipo"] = values[ipo_row]
         if tracking:
             e["tracking_performance"] = _DOUBLE.unpack_from(p, tracking)[0]
         ipo = _new(IpoData)
@@ -294,8 +298,7 @@ def _from_layout(p: bytes, x: int, layout: tuple[Any, ...]) -> Monitoring | None
     return msg
 
 
-_ROW_NAMES = ("q_measured", "tau_measured", "q_commanded", "tau_commanded", "tau_external",
-              "q_ipo")
+_ROW_NAMES = ("q_measured", "tau_measured", "q_commanded", "tau_commanded", "tau_external")
 
 
 def _remember(p: bytes, msg: Monitoring, counters: tuple[int, ...], run: tuple[int, int, int],
@@ -336,12 +339,15 @@ def _remember(p: bytes, msg: Monitoring, counters: tuple[int, ...], run: tuple[i
     fields = dict(msg.__dict__)
     ipo_fields = None if msg.ipo is None else dict(msg.ipo.__dict__)
     rows: tuple[tuple[int, str], ...] = ()
+    ipo_row = -1
     blocks = _BLOCKS.get(tags)
     if blocks is not None:
         slots = blocks[6] or range(6)
-        rows = tuple((r, _ROW_NAMES[slot]) for r, slot in enumerate(slots))
+        rows = tuple((r, _ROW_NAMES[slot]) for r, slot in enumerate(slots) if slot < 5)
+        ipo_row = len(rows) if c >= 0 else -1
+    shape = (len(starts), N_JOINTS) if starts else None
     layout = (mask, _from_bytes(p, "little") & mask, exponents, ones, carries, counters, run,
-              (len(starts), N_JOINTS), rows, tracking, force, fields, ipo_fields)
+              shape, rows, ipo_row, tracking, force, fields, ipo_fields)
     if len(_LAYOUTS) >= _MAX_LAYOUTS:
         _LAYOUTS.clear()
     _LAYOUTS[n] = (layout, *_LAYOUTS.get(n, ())[:3])
@@ -643,8 +649,8 @@ def _write(cmd: Command) -> bytes | None:
     if (cmd.io or type(seq) is not int or type(ref) is not int or type(mid) is not int
             or not (0 <= seq <= _U32 and 0 <= ref <= _U32 and 0 <= mid <= _U32)):
         return None
-    seq_bytes = _SMALL[seq] if seq < 0x80 else _varint_bytes(seq)
-    ref_bytes = _SMALL[ref] if ref < 0x80 else _varint_bytes(ref)
+    seq_bytes = _varint_bytes(seq)
+    ref_bytes = _varint_bytes(ref)
     head = _COMMAND_HEAD if mid == COMMAND_ID else b"\x08" + _varint_bytes(mid)
     size = _SMALL[len(head) + len(seq_bytes) + len(ref_bytes) + 2]
     q, tau, wrench = cmd.q, cmd.tau, cmd.wrench
