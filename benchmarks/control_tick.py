@@ -3,7 +3,9 @@
 Measures each stage on realistic inputs (the paper pose, a 12 N push along y) many times and
 prints median and tail latencies in microseconds, then the whole tick as the loop runs it
 (kinematics at the measured and at the commanded joints, then the control step), for the numpy
-engine and the compiled one side by side in one run, and what the compiled tick is made of.
+engine and the compiled one side by side in one run, and what the compiled tick is made of:
+with the measured kinematics as ``loop.run`` computed them before (``Kinematics.compute``) and
+as it does now for the compiled engine (``compiled.MeasuredKinematics``).
 
 Run: ``.venv/bin/python benchmarks/control_tick.py [--ticks 20000]``.
 """
@@ -119,7 +121,10 @@ def engines(kinematics, params, raw: Wrench, q: np.ndarray, n: int) -> None:
     laws = {
         "numpy": loop.ControlLaw(kinematics, replace(params, engine="numpy")),
         "compiled": loop.ControlLaw(kinematics, replace(params, engine="compiled")),
+        "compiled now": loop.ControlLaw(kinematics, replace(params, engine="compiled")),
     }
+    # the law as it ran before: the snapshot's arrays passed one by one (step_flange)
+    laws["compiled"].measured_kinematics = None
     zeros = np.zeros(q.size)
     sample = WrenchSample(raw, 0.0)
     rng = np.random.default_rng(0)
@@ -132,19 +137,38 @@ def engines(kinematics, params, raw: Wrench, q: np.ndarray, n: int) -> None:
         T, J = kinematics.flange(qm)
         return compiled.snapshot(T, J, qm, T_ft, T_fs)
 
-    # (engine, the law, the measured kinematics): the last one is not what hg guide runs (the
-    # loop computes Kinematics.compute), it shows what fusing those kinematics too would give
+    # (engine, the law, the measured kinematics, what the loop does after the step): the first
+    # three are the rows measured before the loop computed the compiled engine's measured
+    # kinematics with compiled.MeasuredKinematics ("compiled": Kinematics.compute, as run()
+    # did; "fused too": compiled.snapshot, never wired in); the last two are what run() does
+    # now, the last with the watchdog's TCP position of the command (its following error)
+    fast = laws["compiled now"].measured_kinematics
     variants = {
-        "numpy": (laws["numpy"], kinematics.compute),
-        "compiled": (laws["compiled"], kinematics.compute),
-        "compiled, measured kinematics fused too": (laws["compiled"], fused_kinematics),
+        "numpy": (laws["numpy"], kinematics.compute, None),
+        "compiled": (laws["compiled"], kinematics.compute, None),
+        "compiled, measured kinematics fused too": (laws["compiled"], fused_kinematics, None),
+        "compiled, as run() does now (MeasuredKinematics, step_measured)": (
+            laws["compiled now"],
+            fast,
+            None,
+        ),
+        "compiled, as run() does now, + the watchdog's TCP of the command": (
+            laws["compiled now"],
+            fast,
+            fast.tcp_position,
+        ),
+        "numpy, + the watchdog's TCP of the command (Kinematics.compute)": (
+            laws["numpy"],
+            kinematics.compute,
+            kinematics.compute,
+        ),
     }
     tick_us: dict[str, list[float]] = {name: [] for name in variants}
     step_us: dict[str, list[float]] = {name: [] for name in variants}
     cpu_us: dict[str, list[float]] = {name: [] for name in variants}
     block = 500
     for _ in range(max(1, n // block)):
-        for name, (law, measured) in variants.items():
+        for name, (law, measured, after) in variants.items():
             for _ in range(block):
                 qm = q + rng.normal(0, 1e-5, q.size)
                 state = RobotState(0.0, qm, zeros, zeros)
@@ -152,7 +176,9 @@ def engines(kinematics, params, raw: Wrench, q: np.ndarray, n: int) -> None:
                 t0 = time.perf_counter_ns()
                 k = measured(qm)
                 t1 = time.perf_counter_ns()
-                law.step(state, k, sample)
+                command = law.step(state, k, sample)
+                if after is not None:
+                    after(command.q)
                 t2 = time.perf_counter_ns()
                 c1 = time.thread_time_ns()
                 tick_us[name].append((t2 - t0) / 1e3)
@@ -161,7 +187,7 @@ def engines(kinematics, params, raw: Wrench, q: np.ndarray, n: int) -> None:
     print("| engine | part | median [us] | p99 [us] | p99.9 [us] | max [us] |")
     print("|---|---|---|---|---|---|")
     for name in variants:
-        if name in laws:
+        if name in ("numpy", "compiled") or "run() does now (" in name:
             print(row(f"{name} | control law (kinematics at the command + step)",
                       np.array(step_us[name])))  # fmt: skip
         print(row(f"{name} | **whole tick** (kinematics at the measured joints + control law)",
@@ -171,6 +197,7 @@ def engines(kinematics, params, raw: Wrench, q: np.ndarray, n: int) -> None:
     # what the compiled tick is made of
     kernel = compiled.fused_step(replace(params, engine="compiled"))
     st = laws["compiled"].state
+    carried = Carried(kinematics, params, raw, q, st)
     kin = kinematics.compute(q)
     T, J = kinematics.flange(q)
     parts = {
@@ -182,6 +209,16 @@ def engines(kinematics, params, raw: Wrench, q: np.ndarray, n: int) -> None:
         "compiled step from the flange kinematics (step_flange)": lambda: kernel.step_flange(
             st, raw, kin, params, T, J, kinematics.T_flange_tcp
         ),
+        "MeasuredKinematics (Kinematics.flange + measured_kernel: run()'s now)": lambda: fast(q),
+        "MeasuredKinematics.tcp_position (the watchdog's, run()'s now)": lambda: fast.tcp_position(
+            q
+        ),
+        "step_measured, state carried as in the loop (run()'s step now)": carried.step,
+        "  of which the kernel (tick_kernel's entry point, no Python)": carried.kernel,
+        "  of which unpack (the StepResult of the kernel's output)": carried.unpack,
+        "  the kernel at the whole-tick rows' last state (commanded joints drifted)": (
+            carried.at(laws["compiled now"], kinematics)
+        ),
     }
     print()
     print("| compiled tick, by part | median [us] | p99 [us] | p99.9 [us] | max [us] |")
@@ -190,6 +227,8 @@ def engines(kinematics, params, raw: Wrench, q: np.ndarray, n: int) -> None:
         for _ in range(200):
             fn()
         print(row(name, timed(fn, n)))
+    now = "compiled, as run() does now (MeasuredKinematics, step_measured)"
+    now_ratio = np.median(tick_us[now]) / np.median(tick_us["numpy"])
     ratio = np.median(tick_us["compiled"]) / np.median(tick_us["numpy"])
     step_ratio = np.median(step_us["compiled"]) / np.median(step_us["numpy"])
     fully = np.median(tick_us["compiled, measured kinematics fused too"])
@@ -202,9 +241,58 @@ def engines(kinematics, params, raw: Wrench, q: np.ndarray, n: int) -> None:
         f"(not wired into the loop): {fully:.1f} us; CPU time, whole tick: **{cpu_ratio:.2f}**"
     )
     print(
+        f"- as run() computes the compiled tick now: {np.median(tick_us[now]):.1f} us median, "
+        f"p99.9 {np.percentile(tick_us[now], 99.9):.1f} us; compiled / numpy: **{now_ratio:.2f}**"
+    )
+    print(
         "- wall time includes the time the thread waited for a core (the machine is shared); "
         "CPU time (`time.thread_time_ns`, itself a system call of about 1 us) leaves it out"
     )
+
+
+class Carried:
+    """``FusedStep.step_measured`` as the loop calls it, the state carried from call to call
+    (its packed form reused; the benchmark's fixed-state row packs it every call), and its two
+    parts: the kernel (entry point) and ``unpack``."""
+
+    def __init__(self, kinematics, params, raw: Wrench, q: np.ndarray, state) -> None:
+        from hgcli import compiled
+        from hgcli.core import fused
+
+        self.params = replace(params, engine="compiled")
+        self.fused = compiled.fused_step(self.params)
+        self.measured = compiled.MeasuredKinematics(kinematics)
+        self.measured(q)
+        self.K = self.measured.last_packed
+        self.T, self.J = kinematics.flange(q)
+        self.T_tcp = np.array(kinematics.T_flange_tcp, dtype=float)
+        self.raw, self.state, self.fused_module = raw, state, fused
+        self.entry = compiled.kernels().entry_point("tick_kernel")
+        P, S, self.n = self.fused._packed(state, self.params, False)
+        W = np.concatenate([raw.force, raw.torque])
+        self.args = (fused.TICK_STEP, P, S, W, self.K, self.T, self.J, self.T_tcp, self.T_tcp)
+        self.out = np.empty(fused.unpack_sizes(self.n)[0])
+        self.entry(*self.args, self.out)
+
+    def step(self) -> None:
+        r = self.fused.step_measured(self.state, self.raw, self.K, self.params, self.T, self.J,
+                                     self.T_tcp)  # fmt: skip
+        self.state = r.state
+
+    def kernel(self) -> None:
+        self.entry(*self.args, self.out)
+
+    def unpack(self) -> None:
+        self.fused_module.unpack(self.out, self.n, self.state)
+
+    def at(self, law, kinematics) -> Callable[[], None]:
+        """The kernel call at ``law``'s state (the whole-tick rows pushed its command far from
+        the measured joints): the Jacobi SVD's sweeps, which depend on the Jacobian, and all."""
+        _, S, _ = law._fused._packed(law.state, law.params, False)
+        T, J = kinematics.flange(law.state.q_cmd)
+        args = (*self.args[:2], S.copy(), self.args[3], self.K, T, J, self.T_tcp, self.T_tcp)
+        out = np.empty_like(self.out)
+        return lambda: self.entry(*args, out)
 
 
 if __name__ == "__main__":
