@@ -206,6 +206,11 @@ MIN_JOINT_STIFFNESS = 1.0e3
 """[N·m/rad] the smallest joint-stiffness estimate a guide config accepts."""
 MAX_JOINT_STIFFNESS = 1.0e7
 """[N·m/rad] the largest (a rigid joint; the deflection feed-forward is then negligible)."""
+MIN_SERVO_STIFFNESS = 50.0
+"""[N·m/rad] the softest position servo a guide config accepts (a wrist joint's servo at 20 Hz
+is about 500)."""
+MAX_SERVO_STIFFNESS = 1.0e9
+"""[N·m/rad] the stiffest: a servo without static error (integral action) is written so."""
 
 
 class HoldConfig(Strict):
@@ -220,6 +225,14 @@ class HoldConfig(Strict):
         description="[N m/rad], the controller's estimate of each joint's stiffness (one for "
         "all, or one per joint): the deflection feed-forward and the link-side estimate; "
         f"between {MIN_JOINT_STIFFNESS:g} and {MAX_JOINT_STIFFNESS:g}",
+    )
+    servo_stiffness: float | list[float] | None = Field(
+        None,
+        description="[N m/rad] the position servo's stiffness against a load on each joint "
+        "(one for all, or one per joint; hg calibrate --joint-stiffness identifies it): in "
+        "series with joint_stiffness in the deflection feed-forward; none: a servo without "
+        f"static error (integral action); between {MIN_SERVO_STIFFNESS:g} and "
+        f"{MAX_SERVO_STIFFNESS:g} (the latter: no error)",
     )
     link_estimate: bool = Field(
         True,
@@ -245,6 +258,22 @@ class HoldConfig(Strict):
                 "(a cobot joint is about 1e4; a smaller estimate makes the feed-forward huge)"
             )
         return value
+
+    @field_validator("servo_stiffness")
+    @classmethod
+    def _positive_servo(cls, value: float | list[float] | None) -> float | list[float] | None:
+        if value is None:
+            return value
+        values = value if isinstance(value, list) else [value]
+        if not values:
+            raise ValueError("one value, or one per joint")
+        if not (min(values) >= MIN_SERVO_STIFFNESS and max(values) <= MAX_SERVO_STIFFNESS):
+            raise ValueError(
+                f"must be between {MIN_SERVO_STIFFNESS:g} and {MAX_SERVO_STIFFNESS:g} N m/rad "
+                "(omit it, or write the largest, for a servo with integral action)"
+            )
+        return value
+
     feedforward_cutoff_hz: float = Field(
         2.0, gt=0.0, le=50.0, description="low-pass while guided [Hz]"
     )

@@ -89,7 +89,7 @@ def control_params(
         ),
         feedforward=(
             controller.FeedforwardParams(
-                joint_stiffness=joint_stiffness(cfg, limits),
+                joint_stiffness=feedforward_stiffness(cfg, limits),
                 cutoff_hz=cfg.hold.feedforward_cutoff_hz,
                 rest_cutoff_hz=cfg.hold.feedforward_rest_cutoff_hz,
             )
@@ -124,15 +124,35 @@ def joint_stiffness(cfg: GuideConfig, limits: JointLimits) -> np.ndarray:
     Raises:
         ConfigError: a list of the wrong length.
     """
-    value = np.asarray(cfg.hold.joint_stiffness, dtype=float)
-    n = limits.q_min.size
-    if value.ndim == 0:
-        return np.full(n, float(value))
-    if value.shape != (n,):
-        raise ConfigError(
-            "guide config", [f"hold.joint_stiffness: {value.size} values for {n} joints"]
-        )
-    return value
+    return _per_joint(cfg.hold.joint_stiffness, limits.q_min.size, "hold.joint_stiffness")
+
+
+def _per_joint(value: float | list[float], n: int, field: str) -> np.ndarray:
+    """One value per joint from a config's one-for-all or per-joint value."""
+    a = np.asarray(value, dtype=float)
+    if a.ndim == 0:
+        return np.full(n, float(a))
+    if a.shape != (n,):
+        raise ConfigError("guide config", [f"{field}: {a.size} values for {n} joints"])
+    return a
+
+
+def feedforward_stiffness(cfg: GuideConfig, limits: JointLimits) -> np.ndarray:
+    """The stiffness the deflection feed-forward divides the load by [N·m/rad], per joint:
+    the transmission's (``hold.joint_stiffness``) in series with the position servo's
+    (``hold.servo_stiffness``), 1 / (1 / K + 1 / K_servo); the transmission's alone when the
+    servo has no static error.
+
+    Under the hand's load a motor-sensing arm yields twice: the transmission winds (the link
+    estimate sees it) and the servo gives way by load / K_servo (the motor moves off its
+    command). The feed-forward commands both away; the hold loop corrects only what is left,
+    at its bandwidth.
+    """
+    k = joint_stiffness(cfg, limits)
+    if cfg.hold.servo_stiffness is None:
+        return k
+    servo = _per_joint(cfg.hold.servo_stiffness, k.size, "hold.servo_stiffness")
+    return 1.0 / (1.0 / k + 1.0 / servo)
 
 
 def joint_estimate(

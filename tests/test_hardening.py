@@ -102,6 +102,7 @@ from hgcli.errors import ConfigError  # noqa: E402
 LE = "Input should be less than or equal to"
 NOT_A_NUMBER = "Value error, must be a number, not true or false"
 STIFFNESS = "Value error, must be between 1000 and 1e+07"
+SERVO = "Value error, must be between 50 and 1e+09"
 
 
 @pytest.mark.parametrize(
@@ -119,6 +120,8 @@ STIFFNESS = "Value error, must be between 1000 and 1e+07"
         ("hold", {"joint_stiffness": True}, f"hold.joint_stiffness: {NOT_A_NUMBER}"),
         ("hold", {"joint_stiffness": 12.0}, f"hold.joint_stiffness: {STIFFNESS}"),
         ("hold", {"joint_stiffness": 1e-12}, f"hold.joint_stiffness: {STIFFNESS}"),
+        ("hold", {"servo_stiffness": 10.0}, f"hold.servo_stiffness: {SERVO}"),
+        ("hold", {"servo_stiffness": [1e4, 1e12]}, f"hold.servo_stiffness: {SERVO}"),
         ("watchdog", {"stale_state_ticks": True}, f"watchdog.stale_state_ticks: {NOT_A_NUMBER}"),
         ("limits", {"hard_margin_deg": 12.0},
          "limits: Value error, hard_margin_deg (12) must be below soft_margin_deg (10)"),

@@ -41,6 +41,51 @@ def _arm_steps(K: np.ndarray, rng: np.random.Generator, n: int = 7) -> list[stif
     return steps
 
 
+def test_the_servo_stiffness_by_hand() -> None:
+    # Eq. (S3), K_servo = -d_tau / (d_cmd - d_theta), per joint. A1: 0.5 mrad of error holds
+    # 10 N·m: 2e4. A2: the motor reached its command (integral action): inf. A3: an error that
+    # does not oppose the load (friction held it): inf.
+    k = stiffness.servo_stiffness(
+        np.array([2e-3, 2e-3, 2e-3]), np.array([1.5e-3, 2e-3, 2.2e-3]), np.array([-10.0, -5, -3])
+    )
+    np.testing.assert_allclose(k[0], 2e4, rtol=1e-12)
+    assert np.isinf(k[1]) and np.isinf(k[2])
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    servo=st.floats(50.0, 1e6),
+    step=st.floats(1e-4, 1e-2),
+    load=st.floats(0.5, 50.0),
+    sign=st.sampled_from([-1.0, 1.0]),
+)
+def test_the_servo_stiffness_is_recovered_whatever_its_size(
+    servo: float, step: float, load: float, sign: float
+) -> None:
+    # The servo's error under a load is load / K_servo; where it is above the floor the
+    # identification gives K_servo back, and below it (a servo stiff against this load) inf.
+    d_tau = np.array([-sign * load])
+    error = load / servo
+    k = stiffness.servo_stiffness(np.array([sign * step]), np.array([sign * (step - error)]), d_tau)
+    if error > 1.01 * stiffness.SERVO_ERROR_FLOOR * step:
+        np.testing.assert_allclose(k, servo, rtol=1e-6)
+    elif error < 0.99 * stiffness.SERVO_ERROR_FLOOR * step:
+        assert np.isinf(k).all()
+
+
+def test_the_feed_forward_divides_by_both_springs_in_series() -> None:
+    from hgcli.config import GuideConfig, validate
+    from hgcli.session import feedforward_stiffness
+
+    limits = api.JointLimits(np.full(3, -1.0), np.full(3, 1.0), np.ones(3), np.ones(3))
+    both = validate(GuideConfig, {"hold": {"joint_stiffness": 1e4,
+                                           "servo_stiffness": [1e4, 4e4, 1e9]}}, "t")
+    # the largest servo stiffness (a servo without error) leaves the transmission's alone
+    np.testing.assert_allclose(feedforward_stiffness(both, limits), [5e3, 8e3, 1e4], rtol=1e-5)
+    alone = validate(GuideConfig, {"hold": {"joint_stiffness": 1e4}}, "t")
+    np.testing.assert_array_equal(feedforward_stiffness(alone, limits), np.full(3, 1e4))
+
+
 @settings(max_examples=40, deadline=None)
 @given(
     st.lists(st.floats(3e3, 3e4), min_size=7, max_size=7),
@@ -68,7 +113,7 @@ def test_steps_that_miss_a_joint_are_refused() -> None:
 
 def _measure(
     fixture: bool, twin: dict | None = None
-) -> tuple[procedure.StiffnessResult, np.ndarray]:
+) -> tuple[procedure.StiffnessResult, np.ndarray, np.ndarray]:
     tool = load_tool("default")
     ctx = api.PluginContext(tool=tool, period=0.001, seed=0)
     robot = api.load_robot(
@@ -86,17 +131,21 @@ def _measure(
         result = procedure.measure(
             robot, source, make_kinematics(tool), np.full(7, 1e4), 0.001, timing
         )
-        return result, robot.true_stiffness
+        return result, robot.true_stiffness, robot.true_servo_stiffness
 
 
 @pytest.mark.slow
 def test_the_twins_clamped_joints_are_identified() -> None:
     # Linear transmissions (no softening): the fit is the physics' stiffness; measured within
     # 1.4 % on seed 0, asserted within 3 %. The shipped nominal (1e4) is off by up to 30 %.
-    result, true = _measure(True, {"softening": 0.0})
+    result, true, servo = _measure(True, {"softening": 0.0})
     error = np.abs(result.fit.stiffness / true - 1.0)
     assert error.max() < 0.03, error
     assert np.abs(1e4 / true - 1.0).max() > 0.1  # what the identification replaces
+    # Eq. (S3), the servo's own stiffness (535 N·m/rad on A7 to 5.3e4 on A2): measured within
+    # 0.8 % (the motor's Coulomb friction holds a little of the load), asserted within 3 %.
+    servo_error = np.abs(result.servo_stiffness / servo - 1.0)
+    assert servo_error.max() < 0.03, servo_error
 
 
 @pytest.mark.slow
@@ -136,6 +185,8 @@ def test_the_command_writes_a_guide_config_that_hg_guide_reads(capsys, tmp_path)
     guide = load(GuideConfig, run / "guide.toml")
     values = np.asarray(guide.hold.joint_stiffness)
     assert values.shape == (7,) and not np.allclose(values, 1e4)
+    servo = np.asarray(guide.hold.servo_stiffness)
+    assert servo.shape == (7,) and np.all(np.isfinite(servo)) and servo.min() > 100.0
     base = load(GuideConfig, Path("configs/guide.toml").resolve())
     assert guide.model_dump(exclude={"hold"}) == base.model_dump(exclude={"hold"})  # the rest kept
     assert (run / "report.json").exists() and (run / "report.txt").exists()

@@ -32,7 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hgcli import loop
-from hgcli.config import GuideConfig, ToolConfig
+from hgcli.config import MAX_SERVO_STIFFNESS, GuideConfig, ToolConfig
 from hgcli.core import stiffness as model
 from hgcli.core.snapshot import KinematicsSnapshot
 from hgcli.kinematics import Kinematics
@@ -85,6 +85,13 @@ class StiffnessResult:
     q_clamped: Array
     nominal: Array
     joint_names: tuple[str, ...] = ()
+
+    @property
+    def servo_stiffness(self) -> Array:
+        """Eq. (S3): each joint's position servo from its own step [N·m/rad] (inf: none)."""
+        own = [(s.d_command[i], s.d_theta[i], s.d_tau[i]) for i, s in enumerate(self.steps)]
+        d_command, d_theta, d_tau = np.array(own, dtype=float).T
+        return model.servo_stiffness(d_command, d_theta, d_tau)
 
 
 @dataclass
@@ -164,7 +171,9 @@ class StiffnessProbe:
     def _finish_joint(self, i: int) -> None:
         (q_up, t_up), (q_dn, t_dn) = self._rest["up"].mean(), self._rest["down"].mean()
         self._rest = {"up": _Rest(), "down": _Rest()}
-        step = model.FixtureStep(self.J, q_up - q_dn, t_up - t_dn)
+        d_command = np.zeros(self.q0.size)
+        d_command[i] = 2.0 * self.step_rad[i]  # from the "down" rest to the "up" one (plan)
+        step = model.FixtureStep(self.J, q_up - q_dn, t_up - t_dn, d_command)
         if not self.steps:  # the first step decides whether the tool is clamped at all
             wound = abs(step.d_tau[i])
             expected = self.nominal[i] * abs(step.d_theta[i])
@@ -257,38 +266,54 @@ def identify_on(
 
 def guide_config_text(base_text: str, result: StiffnessResult, header: str) -> str:
     """A guide config: ``base_text`` (a guide config's TOML, comments kept) with ``[hold]
-    joint_stiffness`` set to the identified values, and ``header`` (comment lines) on top."""
-    values = ", ".join(f"{k:.1f}" for k in result.fit.stiffness)
-    line = f"joint_stiffness = [{values}]  # [N·m/rad], identified (hg calibrate --joint-stiffness)"
-    lines = base_text.splitlines()
-    table, done, out = None, False, []
-    for text in lines:
+    joint_stiffness`` and ``servo_stiffness`` set to the identified values, and ``header``
+    (comment lines) on top."""
+    how = "identified (hg calibrate --joint-stiffness)"
+    joints = ", ".join(f"{k:.1f}" for k in result.fit.stiffness)
+    servos = ", ".join(f"{min(k, MAX_SERVO_STIFFNESS):.1f}" for k in result.servo_stiffness)
+    lines = {
+        "joint_stiffness": f"joint_stiffness = [{joints}]  # [N·m/rad], {how}",
+        "servo_stiffness": f"servo_stiffness = [{servos}]  # [N·m/rad], {how}",
+    }
+    table, written, out = None, set(), []
+
+    def rest_of_hold() -> list[str]:
+        todo = [line for key, line in lines.items() if key not in written]
+        written.update(lines)
+        return todo
+
+    for text in base_text.splitlines():
         stripped = text.strip()
         if stripped.startswith("[") and not stripped.startswith("[["):
-            if table == "hold" and not done:
-                out.append(line)
-                done = True
+            if table == "hold":
+                out += rest_of_hold()
             table = stripped[1:].split("]")[0].strip()
-        if table == "hold" and stripped.split("=")[0].strip() == "joint_stiffness":
-            out.append(line)
-            done = True
+        key = stripped.split("=")[0].strip()
+        if table == "hold" and key in lines:
+            out.append(lines[key])
+            written.add(key)
             continue
         out.append(text)
-    if not done:
-        if table != "hold":
-            out += ["", "[hold]"]
-        out.append(line)
+    if table == "hold":
+        out += rest_of_hold()
+    elif len(written) < len(lines):
+        out += ["", "[hold]", *rest_of_hold()]
     comments = [f"# {h}" if h else "#" for h in header.splitlines()]
     return "\n".join(comments + out) + "\n"
 
 
 def report_text(result: StiffnessResult, joint_names: Sequence[str]) -> str:
     """The identification as a table: nominal, identified, standard error, change."""
-    rows = [f"{'joint':<6} {'nominal':>10} {'identified':>11} {'std':>8} {'change':>8}"]
-    for name, k0, k, s in zip(
-        joint_names, result.nominal, result.fit.stiffness, result.fit.stiffness_std, strict=True
-    ):
-        rows.append(f"{name:<6} {k0:>10.0f} {k:>11.0f} {s:>8.0f} {100 * (k / k0 - 1):>+7.1f}%")
+    rows = [
+        f"{'joint':<6} {'nominal':>10} {'identified':>11} {'std':>8} {'change':>8} {'servo':>10}"
+    ]
+    for name, k0, k, s, ks in zip(
+        joint_names, result.nominal, result.fit.stiffness, result.fit.stiffness_std,
+        result.servo_stiffness, strict=True,
+    ):  # fmt: skip
+        rows.append(
+            f"{name:<6} {k0:>10.0f} {k:>11.0f} {s:>8.0f} {100 * (k / k0 - 1):>+7.1f}% {ks:>10.0f}"
+        )
     rows.append(
         f"steps of {1e3 * float(np.max(result.step_rad)):.2f} mrad at most; residual "
         f"{1e6 * result.fit.residual_rms:.2f} urad RMS; condition number {result.fit.condition:.1f}"
@@ -380,6 +405,10 @@ def _run_stiffness(req: StiffnessRequest, guide: GuideConfig) -> str:
                     "nominal": result.nominal.tolist(),
                     "joint_stiffness": result.fit.stiffness.round(1).tolist(),
                     "joint_stiffness_std": result.fit.stiffness_std.round(1).tolist(),
+                    "servo_stiffness": [  # JSON has no inf: null for a servo without error
+                        None if np.isinf(k) else round(float(k), 1)
+                        for k in result.servo_stiffness
+                    ],
                     "residual_rms_rad": result.fit.residual_rms,
                     "condition": result.fit.condition,
                 },

@@ -20,6 +20,14 @@ error is the fixture's compliance over the arm's, seen at the TCP).
 
 The translational rows of J are divided by a length (``length_scale``, the arm's reach), so that
 a radian and a metre of TCP error weigh alike.
+
+The same rests give the position servo's own stiffness. At rest the stepped motor holds the
+transmission's torque with what its servo's error produces (the robot's gravity feed-forward
+does not change across a step), so from the command's step d_cmd of that joint:
+
+    K_servo = -d_tau / (d_cmd - d_theta)                                               (S3)
+
+A servo with integral action keeps no error at rest: d_theta = d_cmd, K_servo infinite.
 """
 
 from __future__ import annotations
@@ -46,6 +54,30 @@ class FixtureStep:
     J: Array
     d_theta: Array
     d_tau: Array
+    d_command: Array | None = None  # change of the joint command [rad]; None: not known
+
+
+#: A servo error under this fraction of the commanded step is taken as none (integral action).
+SERVO_ERROR_FLOOR = 1e-3
+
+
+def servo_stiffness(d_command: Array, d_theta: Array, d_tau: Array) -> Array:
+    """Eq. (S3), per joint from the step of that joint: the position servo's stiffness against
+    a load [N·m/rad]; ``inf`` where the motor reached its command (an error under
+    :data:`SERVO_ERROR_FLOOR` of the step: a servo with integral action) or where the error
+    does not oppose the load (friction, not the servo, held it).
+
+    Args:
+        d_command, d_theta, d_tau: for each joint, the change of its command, of its
+            motor-side position [rad] and of its transmission torque [N·m] across its own
+            step.
+    """
+    d_command = np.asarray(d_command, dtype=float)
+    error = d_command - np.asarray(d_theta, dtype=float)
+    load = -np.asarray(d_tau, dtype=float)
+    held = (np.abs(error) > SERVO_ERROR_FLOOR * np.abs(d_command)) & (error * load > 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(held, load / np.where(held, error, 1.0), np.inf)
 
 
 @dataclass(frozen=True)

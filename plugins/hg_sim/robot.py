@@ -295,6 +295,9 @@ class SimRobot(RobotDriver):
         self.data = self._twin.data
         self._twin.start(q0, self.cfg.settle_time)
         self.true_stiffness = stiffness
+        # The position servo's proportional gain per motor, tuned at the start pose: its
+        # stiffness against a load (what hg calibrate --joint-stiffness identifies, eq. (S3)).
+        self.true_servo_stiffness = self._twin.kp.copy()
 
     def _close(self) -> None:
         if self._viewer is not None:
