@@ -565,6 +565,13 @@ def _latch(
 # -- eq. (21): damped pseudo-inverse by one-sided Jacobi --------------------------------------
 
 
+#: One-sided Jacobi's convergence test: a pair of columns is orthogonal when |gamma| <=
+#: JACOBI_TOL sqrt(alpha beta), a few times the double's rounding (n eps, Demmel and Veselic
+#: 1992). A tolerance below the rounding (1e-17 once) is never met at most poses: the sweeps
+#: then ran to their cap of 60 (46 against 9 us a tick).
+JACOBI_TOL = 6.0 * 2.220446049250313e-16
+
+
 def _jacobi(J: Array, B: Array, W: Array, sig: Array) -> None:
     """One-sided Jacobi on A = J^T (n x 6): B = A W with orthogonal columns, sig their norms."""
     n = J.shape[1]
@@ -585,7 +592,7 @@ def _jacobi(J: Array, B: Array, W: Array, sig: Array) -> None:
                     alpha += B[i, p] * B[i, p]
                     beta += B[i, q] * B[i, q]
                     gamma += B[i, p] * B[i, q]
-                if gamma == 0.0 or abs(gamma) <= 1e-17 * math.sqrt(alpha * beta):
+                if gamma == 0.0 or abs(gamma) <= JACOBI_TOL * math.sqrt(alpha * beta):
                     continue
                 rotated = True
                 zeta = (beta - alpha) / (2.0 * gamma)
