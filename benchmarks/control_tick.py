@@ -5,7 +5,10 @@ prints median and tail latencies in microseconds, then the whole tick as the loo
 (kinematics at the measured and at the commanded joints, then the control step), for the numpy
 engine and the compiled one side by side in one run, and what the compiled tick is made of:
 with the measured kinematics as ``loop.run`` computed them before (``Kinematics.compute``) and
-as it does now for the compiled engine (``compiled.MeasuredKinematics``).
+as it does now for the compiled engine (``compiled.MeasuredKinematics``). ``loop.run`` now
+computes the watchdog's TCP of the command and the next step's command kinematics once the
+command is sent (``ControlLaw.after_command``): the rows "run() now" give the read -> command
+time and, apart, the period's whole work (that time + the work after the command).
 
 Run: ``.venv/bin/python benchmarks/control_tick.py [--ticks 20000]``.
 """
@@ -122,6 +125,7 @@ def engines(kinematics, params, raw: Wrench, q: np.ndarray, n: int) -> None:
         "numpy": loop.ControlLaw(kinematics, replace(params, engine="numpy")),
         "compiled": loop.ControlLaw(kinematics, replace(params, engine="compiled")),
         "compiled now": loop.ControlLaw(kinematics, replace(params, engine="compiled")),
+        "compiled ahead": loop.ControlLaw(kinematics, replace(params, engine="compiled")),
     }
     # the law as it ran before: the snapshot's arrays passed one by one (step_flange)
     laws["compiled"].measured_kinematics = None
@@ -143,32 +147,37 @@ def engines(kinematics, params, raw: Wrench, q: np.ndarray, n: int) -> None:
     # did; "fused too": compiled.snapshot, never wired in); the last two are what run() does
     # now, the last with the watchdog's TCP position of the command (its following error)
     fast = laws["compiled now"].measured_kinematics
+    ahead_law = laws["compiled ahead"]
+    ahead_kin = ahead_law.measured_kinematics
+
+    def after_sending(q_sent: np.ndarray) -> None:  # what run() does once the command is sent
+        ahead_kin.tcp_position(q_sent)
+        ahead_law.after_command()
+
+    # (the law, the measured kinematics, what the loop does after the step within the tick,
+    # what it does once the command is sent): the rows "run() at 14:59" are loop.run before
+    # the command's kinematics and the watchdog's TCP moved after the command
     variants = {
-        "numpy": (laws["numpy"], kinematics.compute, None),
-        "compiled": (laws["compiled"], kinematics.compute, None),
-        "compiled, measured kinematics fused too": (laws["compiled"], fused_kinematics, None),
-        "compiled, as run() does now (MeasuredKinematics, step_measured)": (
-            laws["compiled now"],
-            fast,
-            None,
-        ),
-        "compiled, as run() does now, + the watchdog's TCP of the command": (
-            laws["compiled now"],
-            fast,
-            fast.tcp_position,
-        ),
+        "numpy": (laws["numpy"], kinematics.compute, None, None),
+        "compiled": (laws["compiled"], kinematics.compute, None, None),
+        "compiled, measured kinematics fused too": (
+            laws["compiled"], fused_kinematics, None, None),
+        "compiled, run() at 14:59 (MeasuredKinematics, step_measured)": (
+            laws["compiled now"], fast, None, None),
+        "compiled, run() at 14:59, + the watchdog's TCP of the command": (
+            laws["compiled now"], fast, fast.tcp_position, None),
         "numpy, + the watchdog's TCP of the command (Kinematics.compute)": (
-            laws["numpy"],
-            kinematics.compute,
-            kinematics.compute,
-        ),
-    }
+            laws["numpy"], kinematics.compute, kinematics.compute, None),
+        NOW: (ahead_law, ahead_kin, None, after_sending),
+    }  # fmt: skip
     tick_us: dict[str, list[float]] = {name: [] for name in variants}
     step_us: dict[str, list[float]] = {name: [] for name in variants}
     cpu_us: dict[str, list[float]] = {name: [] for name in variants}
+    period_us: list[float] = []
+    period_cpu_us: list[float] = []
     block = 500
     for _ in range(max(1, n // block)):
-        for name, (law, measured, after) in variants.items():
+        for name, (law, measured, after, sent) in variants.items():
             for _ in range(block):
                 qm = q + rng.normal(0, 1e-5, q.size)
                 state = RobotState(0.0, qm, zeros, zeros)
@@ -184,16 +193,27 @@ def engines(kinematics, params, raw: Wrench, q: np.ndarray, n: int) -> None:
                 tick_us[name].append((t2 - t0) / 1e3)
                 step_us[name].append((t2 - t1) / 1e3)
                 cpu_us[name].append((c1 - c0) / 1e3)
+                if sent is not None:
+                    sent(command.q)
+                    t3 = time.perf_counter_ns()
+                    c3 = time.thread_time_ns()
+                    period_us.append((t3 - t0) / 1e3)
+                    period_cpu_us.append((c3 - c0) / 1e3)
     print("| engine | part | median [us] | p99 [us] | p99.9 [us] | max [us] |")
     print("|---|---|---|---|---|---|")
     for name in variants:
-        if name in ("numpy", "compiled") or "run() does now (" in name:
-            print(row(f"{name} | control law (kinematics at the command + step)",
-                      np.array(step_us[name])))  # fmt: skip
-        print(row(f"{name} | **whole tick** (kinematics at the measured joints + control law)",
+        if name in ("numpy", "compiled") or "14:59 (" in name or name == NOW:
+            print(row(f"{name} | control law (kinematics at the command + step)"
+                      if name != NOW else f"{name} | control law (step; command kinematics "
+                      "computed after the previous command)", np.array(step_us[name])))  # fmt: skip
+        tick = "read -> command" if name == NOW else "whole tick"
+        print(row(f"{name} | **{tick}** (kinematics at the measured joints + control law)",
                   np.array(tick_us[name])))  # fmt: skip
-        print(row(f"{name} | whole tick, this thread's CPU time (no time preempted)",
+        print(row(f"{name} | {tick}, this thread's CPU time (no time preempted)",
                   np.array(cpu_us[name])))  # fmt: skip
+    print(row(f"{NOW} | **the period's work** (read -> command + after it: the watchdog's TCP, "
+              "the next command's kinematics)", np.array(period_us)))  # fmt: skip
+    print(row(f"{NOW} | the period's work, this thread's CPU time", np.array(period_cpu_us)))
     # what the compiled tick is made of
     kernel = compiled.fused_step(replace(params, engine="compiled"))
     st = laws["compiled"].state
@@ -213,9 +233,15 @@ def engines(kinematics, params, raw: Wrench, q: np.ndarray, n: int) -> None:
         "MeasuredKinematics.tcp_position (the watchdog's, run()'s now)": lambda: fast.tcp_position(
             q
         ),
-        "step_measured, state carried as in the loop (run()'s step now)": carried.step,
+        "step_measured, state carried as in the loop (run()'s step now: compiled.TickStep)": (
+            carried.step
+        ),
+        "FusedStep.step_measured, state carried (run()'s step at 14:59)": carried.plain_step,
         "  of which the kernel (tick_kernel's entry point, no Python)": carried.kernel,
-        "  of which unpack (the StepResult of the kernel's output)": carried.unpack,
+        "  of which unpack (fused.unpack: the StepResult of the kernel's output, at 14:59)": (
+            carried.unpack
+        ),
+        "  of which compiled.Unpacker (the same StepResult, run()'s now)": carried.unpacker,
         "  the kernel at the whole-tick rows' last state (commanded joints drifted)": (
             carried.at(laws["compiled now"], kinematics)
         ),
@@ -227,7 +253,7 @@ def engines(kinematics, params, raw: Wrench, q: np.ndarray, n: int) -> None:
         for _ in range(200):
             fn()
         print(row(name, timed(fn, n)))
-    now = "compiled, as run() does now (MeasuredKinematics, step_measured)"
+    now = "compiled, run() at 14:59 (MeasuredKinematics, step_measured)"
     now_ratio = np.median(tick_us[now]) / np.median(tick_us["numpy"])
     ratio = np.median(tick_us["compiled"]) / np.median(tick_us["numpy"])
     step_ratio = np.median(step_us["compiled"]) / np.median(step_us["numpy"])
@@ -241,13 +267,23 @@ def engines(kinematics, params, raw: Wrench, q: np.ndarray, n: int) -> None:
         f"(not wired into the loop): {fully:.1f} us; CPU time, whole tick: **{cpu_ratio:.2f}**"
     )
     print(
-        f"- as run() computes the compiled tick now: {np.median(tick_us[now]):.1f} us median, "
-        f"p99.9 {np.percentile(tick_us[now], 99.9):.1f} us; compiled / numpy: **{now_ratio:.2f}**"
+        f"- as run() computed the compiled tick at 14:59: {np.median(tick_us[now]):.1f} us "
+        f"median, p99.9 {np.percentile(tick_us[now], 99.9):.1f} us; compiled / numpy: "
+        f"**{now_ratio:.2f}**"
+    )
+    print(
+        f"- as run() computes it now: read -> command {np.median(tick_us[NOW]):.1f} us median, "
+        f"p99.9 {np.percentile(tick_us[NOW], 99.9):.1f} us (compiled / numpy "
+        f"**{np.median(tick_us[NOW]) / np.median(tick_us['numpy']):.2f}**); the period's work "
+        f"{np.median(period_us):.1f} us median, p99.9 {np.percentile(period_us, 99.9):.1f} us"
     )
     print(
         "- wall time includes the time the thread waited for a core (the machine is shared); "
         "CPU time (`time.thread_time_ns`, itself a system call of about 1 us) leaves it out"
     )
+
+
+NOW = "compiled, run() now (command kinematics and watchdog's TCP after the command)"
 
 
 class Carried:
@@ -273,11 +309,22 @@ class Carried:
         self.args = (fused.TICK_STEP, P, S, W, self.K, self.T, self.J, self.T_tcp, self.T_tcp)
         self.out = np.empty(fused.unpack_sizes(self.n)[0])
         self.entry(*self.args, self.out)
+        self.plain = fused.FusedStep(compiled.kernels())
+        self.plain_state = state
+        self.unpack_fast = compiled.Unpacker(self.n)
 
     def step(self) -> None:
         r = self.fused.step_measured(self.state, self.raw, self.K, self.params, self.T, self.J,
                                      self.T_tcp)  # fmt: skip
         self.state = r.state
+
+    def plain_step(self) -> None:
+        r = self.plain.step_measured(self.plain_state, self.raw, self.K, self.params, self.T,
+                                     self.J, self.T_tcp)  # fmt: skip
+        self.plain_state = r.state
+
+    def unpacker(self) -> None:
+        self.unpack_fast(self.out, self.state)
 
     def kernel(self) -> None:
         self.entry(*self.args, self.out)

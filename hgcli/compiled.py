@@ -40,6 +40,7 @@ _kernels: Kernels | None = None
 __all__ = [
     "CACHE_ENV",
     "MeasuredKinematics",
+    "TickStep",
     "cache_dir",
     "fused_step",
     "kernels",
@@ -274,7 +275,125 @@ def fused_step(params: ControlParams) -> fused.FusedStep | None:
     if not fused.compiles(params):
         log.info("compiled engine: %d joints not covered, numpy step", params.ik.q_min.size)
         return None
-    return fused.FusedStep(kernels())
+    return TickStep(kernels())
+
+
+class Unpacker:
+    """``fused.unpack`` for ``n`` joints with its slices made once: the same
+    :class:`StepResult`, field for field and object for object, in about half the time (the
+    offsets' arithmetic and the slice objects of ``fused.unpack`` are most of its Python)."""
+
+    def __init__(self, n: int) -> None:
+        r = fused.S_FIXED + 3 * n
+        self.n = n
+        self.q_cmd = slice(fused.S_FIXED, fused.S_FIXED + n)
+        self.q_sent = slice(fused.S_FIXED + 2 * n, r)
+        self.p_ref = slice(fused.S_PREF, fused.S_PREF + 3)
+        self.R_ref = slice(fused.S_RREF, fused.S_RREF + 9)
+        self.twist = slice(fused.S_TWIST, fused.S_TWIST + 6)
+        self.ff = slice(fused.S_FF, fused.S_FF + 6)
+        self.hand_f = slice(r + fused.R_HAND, r + fused.R_HAND + 3)
+        self.hand_t = slice(r + fused.R_HAND + 3, r + fused.R_HAND + 6)
+        self.force = slice(r + fused.R_FORCE, r + fused.R_FORCE + 3)
+        self.moment = slice(r + fused.R_MOMENT, r + fused.R_MOMENT + 3)
+        self.lin = slice(r + fused.R_TWIST, r + fused.R_TWIST + 3)
+        self.ang = slice(r + fused.R_TWIST + 3, r + fused.R_TWIST + 6)
+        # the scalars in two short runs: the state's (S_AXIS .. S_SIGMA), the results'
+        self.s_scalars = slice(fused.S_AXIS, fused.S_SIGMA + 1)
+        self.r_scalars = slice(r + fused.R_SIGMA, r + fused.R_ROTATING + 1)
+        assert (fused.R_SIGMA, fused.R_DAMPING, fused.R_SCALE, fused.R_ROTATING) == (18, 19, 20, 21)
+
+    def __call__(self, out: np.ndarray, previous: Any) -> Any:
+        """``fused.unpack(out, self.n, previous)``."""
+        a, h, pe, pr = fused.S_AXIS, fused.S_HASFF, fused.S_PEND, fused.S_PENDROT
+        x = out[self.s_scalars].tolist()
+        sigma_min, damping, scale, rotating = out[self.r_scalars].tolist()
+        axis = int(x[0])
+        latched = _ROTATIONS[int(x[fused.S_ROT - a])]
+        q_command = out[self.q_sent]
+        state = _object_new(_ControlState)
+        state.__dict__.update(
+            q_cmd=out[self.q_cmd],
+            p_ref=out[self.p_ref],
+            R_ref=out[self.R_ref].reshape(3, 3),
+            twist=out[self.twist],
+            axis=axis,
+            rotation=latched,
+            ff_wrench=out[self.ff] if x[h - a] else None,
+            q_rest=previous.q_rest,
+            pending=(int(x[pe - a]), int(x[pe + 1 - a])),
+            pending_rotation=(int(x[pr - a]), int(x[pr + 1 - a])),
+            sigma=x[fused.S_SIGMA - a],
+            q_sent=q_command,
+        )
+        return _tuple_new(_StepResult, (
+            state,
+            q_command,
+            _tuple_new(_Wrench, (out[self.hand_f], out[self.hand_t])),
+            out[self.force],
+            out[self.moment],
+            _tuple_new(_Twist, (out[self.lin], out[self.ang])),
+            axis,
+            latched if rotating else _NO_ROTATION,
+            sigma_min,
+            damping,
+            scale,
+        ))  # fmt: skip
+
+
+_ROTATIONS = fused._ROTATIONS
+_NO_ROTATION = fused.groups.Rotation.NONE
+_ControlState, _StepResult = fused.ControlState, fused.StepResult
+_Wrench, _Twist = fused.Wrench, fused.Twist
+_object_new, _tuple_new = object.__new__, tuple.__new__
+
+
+class TickStep(fused.FusedStep):
+    """:class:`fused.FusedStep` over the compiled kernels, with the tick's Python made shorter:
+    :meth:`step_measured` calls the kernel's entry point directly and builds its result with
+    an :class:`Unpacker` (its slices made once per joint count). The same results, bit for
+    bit and object for object, as ``FusedStep``'s (``tests/test_tick_fast.py``)."""
+
+    def __init__(self, kernels: Kernels) -> None:
+        super().__init__(kernels)
+        self._entry = kernels.entry_point("tick_kernel")
+        self._unpacker = Unpacker(0)
+
+    def _finish(self, out: np.ndarray, n: int, state: Any) -> Any:
+        unpacker = self._unpacker
+        if unpacker.n != n:
+            unpacker = self._unpacker = Unpacker(n)
+        result = unpacker(out, state)
+        self._state, self._S = result[0], out  # out begins with the state's layout
+        return result
+
+    def step_measured(
+        self,
+        state: Any,
+        wrench_in_sensor: Any,
+        K: np.ndarray,
+        params: ControlParams,
+        T_base_flange: np.ndarray,
+        J_flange: np.ndarray,
+        T_flange_tcp: np.ndarray,
+        feedback_commanded: bool = False,
+    ) -> Any:
+        """``FusedStep.step_measured``: the same arguments and result."""
+        cached = self._params
+        if (
+            state is self._state and cached is not None and cached[0] is params
+            and cached[1] == feedback_commanded
+        ):  # fmt: skip
+            P, S, n = self._P, self._S, self._n
+        else:
+            P, S, n = self._packed(state, params, feedback_commanded)
+        out = np.empty(fused.S_FIXED + 3 * n + fused.R_SIZE)
+        W = self._W
+        W[:3] = wrench_in_sensor.force  # also converts: the kernel reads float64
+        W[3:] = wrench_in_sensor.torque
+        self._entry(fused.TICK_STEP, P, S, W, K, T_base_flange, J_flange, T_flange_tcp,
+                    T_flange_tcp, out)  # fmt: skip
+        return self._finish(out, n, state)
 
 
 def snapshot(
@@ -337,16 +456,36 @@ class MeasuredKinematics:
         self._unread = np.empty(0)
         self.last: KinematicsSnapshot | None = None
         self.last_packed = self._scratch
+        self._slices = (
+            slice(fused.K_PTCP, fused.K_PTCP + 3),
+            slice(fused.K_RTCP, fused.K_RTCP + 9),
+            slice(fused.K_PS, fused.K_PS + 3),
+            slice(fused.K_RS, fused.K_RS + 9),
+            slice(fused.K_J, None),
+        )
 
     def __call__(self, q: np.ndarray) -> KinematicsSnapshot:
-        """The snapshot at joint positions ``q`` [rad] (its arrays are new: a tick keeps it)."""
+        """The snapshot at joint positions ``q`` [rad] (its arrays are new: a tick keeps it).
+
+        Built as :func:`_snapshot_of` builds it, with the slices made once (the offsets'
+        arithmetic was a third of that function's time)."""
         q = np.array(q, dtype=float)
         T, J = self._flange(q)
         K = np.empty(self._size)
         u = self._unread
         self._kernel(fused.TICK_MEASURED, u, u, u, K, T, J, self._T_tcp, self._T_sensor, u)
-        self.last, self.last_packed = _snapshot_of(q, K, self.n), K
-        return self.last
+        s = _object_new(KinematicsSnapshot)
+        p_tcp, R_tcp, p_s, R_s, J_tcp = self._slices
+        s.__dict__.update(
+            q=q,
+            p_base_tcp=K[p_tcp],
+            R_base_tcp=K[R_tcp].reshape(3, 3),
+            p_base_sensor=K[p_s],
+            R_base_sensor=K[R_s].reshape(3, 3),
+            J_base_tcp=K[J_tcp].reshape(6, self.n),
+        )
+        self.last, self.last_packed = s, K
+        return s
 
     def tcp_position(self, q: np.ndarray) -> np.ndarray:
         """``Kinematics.compute(q).p_base_tcp``, bit for bit, in a buffer the next call

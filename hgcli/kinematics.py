@@ -15,6 +15,10 @@ from hgcli.robot_model import default_model_path
 
 Array = NDArray[np.float64]
 
+_joint_jacobians = pin.computeJointJacobians
+_frame_placement = pin.updateFramePlacement
+_frame_jacobian = pin.getFrameJacobian
+
 
 class Kinematics:
     """The arm's kinematics with the tool's TCP and sensor frames attached to the flange.
@@ -46,18 +50,19 @@ class Kinematics:
         self.T_flange_tcp = np.eye(4) if T_flange_tcp is None else np.asarray(T_flange_tcp)
         self.T_flange_sensor = np.eye(4) if T_flange_sensor is None else np.asarray(T_flange_sensor)
         self.nq = self.model.nq
+        self._world_aligned = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
     def flange(self, q: Array) -> tuple[Array, Array]:
         """Flange pose (4x4) and its 6 x n Jacobian (base frame, at the flange origin).
 
         The pose is the one ``updateFramePlacement`` returns (``data.oMf[frame]``, the same
-        object: indexing ``data.oMf`` from Python costs 2 us, a third of this call)."""
-        pin.computeJointJacobians(self.model, self.data, q)
-        T = pin.updateFramePlacement(self.model, self.data, self._flange).homogeneous
-        J = pin.getFrameJacobian(
-            self.model, self.data, self._flange, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        )
-        return T, J
+        object: indexing ``data.oMf`` from Python costs 2 us, a third of this call). Both are
+        new arrays (Pinocchio's copies): the next call does not change them. The model, data
+        and the reference frame are read once into locals (this runs up to 3 times a tick)."""
+        model, data, frame = self.model, self.data, self._flange
+        _joint_jacobians(model, data, q)
+        T = _frame_placement(model, data, frame).homogeneous
+        return T, _frame_jacobian(model, data, frame, self._world_aligned)
 
     def compute(self, q: Array) -> KinematicsSnapshot:
         """The snapshot the control law reads, at joint positions ``q`` [rad]."""

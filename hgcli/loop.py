@@ -6,6 +6,7 @@ from __future__ import annotations
 import contextlib
 import gc
 import logging
+import math
 import signal
 import threading
 import time
@@ -52,7 +53,10 @@ class Commander(Protocol):
     """What drives the robot, tick by tick: the control law, or a trajectory player.
 
     The loop calls :meth:`start` once with the first reading, then :meth:`step` every tick;
-    it stops when :attr:`finished` names a reason.
+    it stops when :attr:`finished` names a reason. A commander may also have a method
+    ``after_command()`` (no arguments): the loop calls it each tick once the command is sent,
+    for work the next tick needs that does not depend on the next reading (:class:`ControlLaw`:
+    the kinematics at its command), so that it is off the next tick's read -> command path.
     """
 
     def start(self, state: RobotState, kin: KinematicsSnapshot, sample: WrenchSample) -> None:
@@ -101,18 +105,34 @@ class ControlLaw:
         #: otherwise, e.g. under a commander that wraps this law, is packed first). None with
         #: numpy; set to None, the compiled step takes the snapshot's arrays one by one.
         self.measured_kinematics = None
+        #: (q_cmd, its flange pose and Jacobian), computed by :meth:`after_command` for the
+        #: next step
+        self._next_flange: tuple[Array, tuple[Array, Array]] | None = None
         if params.engine == "compiled":
             from hgcli import compiled
+            from hgcli.core import fused
 
             self._fused = compiled.fused_step(params)
             if self._fused is not None:
                 self.measured_kinematics = compiled.MeasuredKinematics(kinematics)
                 self._T_flange_tcp = np.array(kinematics.T_flange_tcp, dtype=float)
+                self._pack_kinematics = fused.pack_kinematics
         self.engine = "numpy" if self._fused is None else "compiled"
 
     def start(self, state: RobotState, kin: KinematicsSnapshot, sample: WrenchSample) -> None:
         self._wrench = None
+        self._next_flange = None
         self.state = controller.initial_state(kin, state.q_commanded, self.params, sample.wrench)
+
+    def after_command(self) -> None:
+        """Once the tick's command is sent (:func:`run`): the compiled step's kinematics at the
+        command it integrates from (``Kinematics.flange`` at ``state.q_cmd``), computed now
+        for the next :meth:`step`, which uses them if its state is still this one (the same
+        values it would compute: the flange's arrays are Pinocchio's copies; the state's
+        arrays are not changed in place). Nothing with the numpy engine."""
+        if self._fused is not None and self.state is not None:
+            q_cmd = self.state.q_cmd
+            self._next_flange = (q_cmd, self.kinematics.flange(q_cmd))
 
     def _filtered(self, sample: WrenchSample) -> WrenchSample:
         if self.wrench_alpha >= 1.0:
@@ -126,12 +146,14 @@ class ControlLaw:
         assert self.state is not None, "start() first"
         sample = self._filtered(sample)
         if self._fused is not None:  # the command's kinematics fused into the step
-            T_flange, J_flange = self.kinematics.flange(self.state.q_cmd)
+            ready, self._next_flange = self._next_flange, None
+            if ready is not None and ready[0] is self.state.q_cmd:
+                T_flange, J_flange = ready[1]
+            else:
+                T_flange, J_flange = self.kinematics.flange(self.state.q_cmd)
             measured = self.measured_kinematics
             if measured is not None:  # one kernel, loaded before the run, whatever made kin
-                from hgcli.core import fused
-
-                K = measured.last_packed if kin is measured.last else fused.pack_kinematics(kin)
+                K = measured.last_packed if kin is measured.last else self._pack_kinematics(kin)
                 result = self._fused.step_measured(
                     self.state, sample.wrench, K, self.params, T_flange, J_flange,
                     self._T_flange_tcp, self.feedback == "commanded",
@@ -219,13 +241,22 @@ class Watchdog:
             return f"robot: state time has not advanced for {frozen_ticks} ticks"
         if result is None:  # no hand wrench: the tool is not compensated (calibration)
             return None
-        f = float(np.linalg.norm(result.hand_in_sensor.force))
+        hand = result.hand_in_sensor
+        f = _norm(hand.force)
         if f > self.max_hand_force:
             return f"collision: hand force {f:.1f} N above {self.max_hand_force:g} N"
-        t = float(np.linalg.norm(result.hand_in_sensor.torque))
+        t = _norm(hand.torque)
         if t > self.max_hand_torque:
             return f"collision: hand torque {t:.1f} N·m above {self.max_hand_torque:g} N·m"
         return None
+
+
+def _norm(x: Array) -> float:
+    """``float(np.linalg.norm(x))``, the same value: for a 1-D float64 array numpy computes
+    ``sqrt(x.dot(x))``, done here without its argument handling (2 of its 2.5 us)."""
+    if x.__class__ is np.ndarray and x.ndim == 1 and x.dtype.char == "d":
+        return math.sqrt(x.dot(x))
+    return float(np.linalg.norm(x))
 
 
 class Sink(Protocol):
@@ -347,6 +378,12 @@ def run(
         return RunOutcome(reason=f"wrench source: {err}", ok=False, ticks=0)
     commander.start(state, kin, first_sample)
     last_command = (kin.q if state.q_commanded is None else state.q_commanded).copy()
+    # the TCP position of the command last sent (the watchdog's following error): computed
+    # once the command is sent, so that the next tick's read -> command path does not
+    # (the same value the next tick would compute; the robot is waited for meanwhile)
+    sent = tcp_at(last_command)
+    isfinite = np.isfinite
+    after_sending = getattr(commander, "after_command", None)
     outcome = RunOutcome(reason="", ok=True, ticks=0)
     previous_start = time.perf_counter()
     index = 0
@@ -381,13 +418,12 @@ def run(
                     what = "wrench source" if isinstance(err, WrenchSourceError) else "commander"
                     outcome.reason, outcome.ok = f"{what}: {err}", False
                     break
-                if not np.all(np.isfinite(command.q)):
+                if not isfinite(command.q).all():
                     robot.hold(last_command)
                     outcome.reason = "the commander produced a non-finite command"
                     outcome.ok = False
                     break
-                sent = tcp_at(last_command)
-                following = float(np.linalg.norm(sent - kin.p_base_tcp))
+                following = _norm(sent - kin.p_base_tcp)
                 alarm = watchdog.check(state, sample, command.result, frozen, following)
                 if alarm:
                     robot.hold(last_command)
@@ -396,6 +432,9 @@ def run(
                 robot.command(command.q)
                 last_command = command.q
                 done = time.perf_counter()
+                sent = tcp_at(last_command)  # the next tick's following error, off its path
+                if after_sending is not None:
+                    after_sending()
                 tick = Tick(
                     index,
                     state,

@@ -231,9 +231,12 @@ class Collect:
         pass
 
 
-def guided_run(tool, guide_config, fast: bool) -> list[loop.Tick]:
+def guided_run(tool, guide_config, fast: bool, ahead: bool = True,
+               calls: dict[str, int] | None = None) -> list[loop.Tick]:  # fmt: skip
     """0.3 s of a push along y through loop.run with the compiled law; ``fast`` False: the
-    law without its measured kinematics (the loop then runs Kinematics.compute, as before)."""
+    law without its measured kinematics (the loop then runs Kinematics.compute, as before);
+    ``ahead`` False: without ``after_command`` (the law computes its command's kinematics in
+    its step, as before). ``calls`` counts the law's ``Kinematics.flange`` calls by where."""
     ctx = PluginContext(tool=tool)
     robot = MockRobot(MockRobotConfig(), ctx)
     params = replace(session.control_params(guide_config, tool, LIMITS), engine="compiled")
@@ -249,6 +252,30 @@ def guided_run(tool, guide_config, fast: bool) -> list[loop.Tick]:
     assert law.engine == "compiled"
     if not fast:
         law.measured_kinematics = None
+    if not ahead:
+        law.after_command = None  # the loop calls no after_command
+    if calls is not None:
+        flange, step, after = kinematics.flange, law.step, law.after_command
+        where = ["loop"]
+
+        def counted(q):
+            calls[where[0]] = calls.get(where[0], 0) + 1
+            return flange(q)
+
+        def tagged(name, f):
+            def g(*a):
+                where[0] = name
+                try:
+                    return f(*a)
+                finally:
+                    where[0] = "loop"
+            return g
+
+        law.kinematics = copy.copy(kinematics)
+        law.kinematics.flange = counted
+        law.step = tagged("step", step)
+        if after is not None:
+            law.after_command = tagged("after", after)
     sink = Collect()
     with robot, source:
         out = loop.run(robot, source, kinematics, law, [sink],
@@ -327,3 +354,168 @@ def test_a_snapshot_made_elsewhere_is_packed_for_the_same_step(kinematics, base,
     with pytest.raises(AssertionError):
         assert_identical(a.result, new.step(state, k, sample).result)
     np.testing.assert_array_equal(fused.pack_kinematics(k)[fused.K_J :], k.J_base_tcp.ravel())
+
+
+# -- compiled.Unpacker, compiled.TickStep, the snapshot's slices, loop._norm -----------------
+
+
+def kernel_output(n: int, seed: int, has_ff: bool, rotating: bool) -> np.ndarray:
+    """A step kernel's output of random values, its integer fields integers."""
+    rng = np.random.default_rng(seed)
+    out = rng.normal(size=fused.unpack_sizes(n)[0])
+    r = fused.unpack_sizes(n)[1]
+    out[fused.S_AXIS] = rng.integers(-1, 3)
+    out[fused.S_ROT] = rng.integers(0, 3)
+    out[fused.S_HASFF] = float(has_ff)
+    out[fused.S_PEND : fused.S_PEND + 2] = rng.integers(-1, 50, 2)
+    out[fused.S_PENDROT : fused.S_PENDROT + 2] = rng.integers(0, 50, 2)
+    out[r + fused.R_ROTATING] = float(rotating)
+    return out
+
+
+def previous_state(n: int, with_rest: bool) -> controller.ControlState:
+    z = np.zeros(n)
+    return controller.ControlState(z, np.zeros(3), np.eye(3), np.zeros(6),
+                                   q_rest=np.arange(n, dtype=float) if with_rest else None)
+
+
+@settings(max_examples=200, deadline=None)
+@given(n=st.integers(6, 9), seed=st.integers(0, 2**32 - 1), has_ff=st.booleans(),
+       rotating=st.booleans(), with_rest=st.booleans())  # fmt: skip
+def test_unpacker_is_unpack(n, seed, has_ff, rotating, with_rest) -> None:
+    out = kernel_output(n, seed, has_ff, rotating)
+    previous = previous_state(n, with_rest)
+    a, b = fused.unpack(out, n, previous), compiled.Unpacker(n)(out, previous)
+    assert_identical(a, b)
+    assert list(vars(a.state)) == list(vars(b.state))  # the same fields, in the same order
+    assert b.state.q_rest is previous.q_rest
+    for f in ("q_cmd", "p_ref", "R_ref", "twist", "q_sent"):  # views of out, as unpack's
+        assert getattr(b.state, f).base is out
+    assert b.q_command is b.state.q_sent and b.hand_in_sensor.force.base is out
+    for x, y in zip(a[6:], b[6:], strict=True):  # the scalars: the same Python types
+        assert type(x) is type(y) and x == y
+
+
+def test_negative_control_unpacker_sees_each_field() -> None:
+    # a change of any one value of the output shows in the comparison (state or results)
+    n = 7
+    out = kernel_output(n, 1, True, True)
+    previous = previous_state(n, True)
+    good = fused.unpack(out, n, previous)
+    unpack = compiled.Unpacker(n)
+    skip = {fused.S_HASREST, fused.S_HASSENT, *range(fused.S_FIXED + n, fused.S_FIXED + 2 * n)}
+    for i in range(out.size):  # q_rest comes from the previous state; the flags are not read
+        if i in skip:
+            continue
+        bad = out.copy()
+        if i == fused.S_ROT:
+            bad[i] = (bad[i] + 1) % 3
+        elif i in (fused.S_HASFF, fused.unpack_sizes(n)[1] + fused.R_ROTATING):  # flags: off
+            bad[i] = 0.0
+        else:
+            bad[i] += 1.0
+        with pytest.raises(AssertionError):
+            assert_identical(good, unpack(bad, previous))
+
+
+@SETTINGS
+@given(data=st.data(), commanded=st.booleans())
+def test_tick_step_is_fused_step(kinematics, base, data, commanded) -> None:
+    # compiled.TickStep (fast unpack, the entry point called directly) against the plain
+    # FusedStep over the same compiled kernels, the state carried three ticks
+    params, (state, raw, kin, _, _) = data.draw(case(kinematics, base))
+    measured = compiled.MeasuredKinematics(kinematics)
+    measured(kin.q)
+    K = measured.last_packed
+    plain, fast = fused.FusedStep(compiled.kernels()), compiled.fused_step(params)
+    assert type(fast) is compiled.TickStep
+    a_state = b_state = state
+    for _ in range(3):
+        T, J = kinematics.flange(a_state.q_cmd)
+        a = plain.step_measured(a_state, raw, K, params, T, J, measured._T_tcp, commanded)
+        b = fast.step_measured(b_state, raw, K, params, T, J, measured._T_tcp, commanded)
+        assert_identical(a, b)
+        a_state, b_state = a.state, b.state
+    # negative control: a state not the one returned is packed afresh, and a changed one shows
+    other = replace(b_state, p_ref=b_state.p_ref + 1e-6)
+    T, J = kinematics.flange(a_state.q_cmd)
+    a = plain.step_measured(a_state, raw, K, params, T, J, measured._T_tcp, commanded)
+    b = fast.step_measured(other, raw, K, params, T, J, measured._T_tcp, commanded)
+    with pytest.raises(AssertionError):
+        assert_identical(a, b)
+
+
+@SETTINGS
+@given(q=joints)
+def test_measured_snapshot_is_snapshot_of(kinematics, q) -> None:
+    measured = compiled.MeasuredKinematics(kinematics)
+    s = measured(q)
+    t = compiled._snapshot_of(s.q, measured.last_packed, q.size)
+    assert list(vars(s)) == list(vars(t)) and type(s) is type(t)
+    assert identical(s, t)
+    u = compiled._snapshot_of(s.q, measured.last_packed + 1e-12, q.size)  # negative control
+    assert not identical(s, u)
+
+
+@SETTINGS
+@given(x=st.lists(st.floats(-1e100, 1e100) | st.sampled_from([np.nan, np.inf, -np.inf]),
+                  min_size=0, max_size=8))  # fmt: skip
+def test_loop_norm_is_numpy_norm(x) -> None:
+    v = np.array(x, dtype=float)
+    a, b = float(np.linalg.norm(v)), loop._norm(v)
+    assert type(b) is float
+    assert a == b or (np.isnan(a) and np.isnan(b))
+    assert loop._norm(list(x)) == a or np.isnan(a)  # not an array: numpy's own
+    if v.size and np.isfinite(a) and a > 0:  # negative control: a changed vector shows
+        assert loop._norm(2 * v) != a
+
+
+def test_the_command_kinematics_computed_after_sending_are_the_same(tool, guide_config) -> None:
+    # ControlLaw.after_command (the loop calls it once the command is sent) computes the next
+    # step's flange kinematics: the run records the same ticks, bit for bit, as the law that
+    # computes them in its step; the counts show which path each run took (negative control)
+    ahead_calls: dict[str, int] = {}
+    inline_calls: dict[str, int] = {}
+    ahead = guided_run(tool, guide_config, True, True, ahead_calls)
+    inline = guided_run(tool, guide_config, True, False, inline_calls)
+    assert len(ahead) == len(inline) > 250
+    assert ahead_calls.get("step", 0) <= 1 and ahead_calls["after"] >= len(ahead)
+    assert inline_calls["step"] == len(inline) and "after" not in inline_calls
+    for a, b in zip(ahead, inline, strict=True):
+        assert identical(a.kin, b.kin)
+        assert_identical(a.result, b.result)
+        np.testing.assert_array_equal(a.q_command, b.q_command)
+
+
+def test_after_command_is_not_used_for_another_state(kinematics, base) -> None:
+    # kinematics computed ahead for one state are not used once the law's state is another:
+    # the step then computes them at its own q_cmd (the result is the plain step's)
+    from hgcli.plugin_api import RobotState, WrenchSample
+
+    params = replace(base, engine="compiled")
+    q = np.deg2rad([0.0, 30.0, 0.0, -90.0, 0.0, 60.0, 0.0])
+    kin = kinematics.compute(q)
+    sample = WrenchSample(r_raw(kin, params), 0.0)
+    zeros = np.zeros(7)
+    state = RobotState(0.0, q.copy(), zeros, zeros, q_commanded=q.copy())
+    a, b = loop.ControlLaw(kinematics, params), loop.ControlLaw(kinematics, params)
+    for law in (a, b):
+        law.start(state, kin, sample)
+        law.step(state, law.measured_kinematics(q), sample)
+    a.after_command()
+    moved = replace(a.state, q_cmd=a.state.q_cmd + 1e-3)
+    a.state = b.state = moved
+    ra = a.step(state, a.measured_kinematics(q), sample).result
+    rb = b.step(state, b.measured_kinematics(q), sample).result
+    assert_identical(ra, rb)
+    # negative control: the stale kinematics, used, give another result
+    c = loop.ControlLaw(kinematics, params)
+    c.start(state, kin, sample)
+    c.step(state, c.measured_kinematics(q), sample)
+    c.after_command()
+    stale = c._next_flange
+    c.state = moved
+    c._next_flange = (moved.q_cmd, stale[1])
+    rc = c.step(state, c.measured_kinematics(q), sample).result
+    with pytest.raises(AssertionError):
+        assert_identical(rb, rc)
