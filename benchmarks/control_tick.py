@@ -249,10 +249,16 @@ def engines(kinematics, params, raw: Wrench, q: np.ndarray, n: int) -> None:
     print()
     print("| compiled tick, by part | median [us] | p99 [us] | p99.9 [us] | max [us] |")
     print("|---|---|---|---|---|")
-    for name, fn in parts.items():
+    # in alternating blocks, as the engines above: each part sees the same (shared) load
+    for fn in parts.values():
         for _ in range(200):
             fn()
-        print(row(name, timed(fn, n)))
+    part_us: dict[str, list[np.ndarray]] = {name: [] for name in parts}
+    for _ in range(max(1, n // block)):
+        for name, fn in parts.items():
+            part_us[name].append(timed(fn, block))
+    for name in parts:
+        print(row(name, np.concatenate(part_us[name])))
     now = "compiled, run() at 14:59 (MeasuredKinematics, step_measured)"
     now_ratio = np.median(tick_us[now]) / np.median(tick_us["numpy"])
     ratio = np.median(tick_us["compiled"]) / np.median(tick_us["numpy"])
