@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from hgcli.core.spatial import matrix_to_quat_wxyz
+from hgcli.core.spatial import matrix_to_quat_wxyz_fast
 from hgcli.loop import Tick
 from hgcli.plugin_api import Truth
 from hgcli.recording import TRUTH_COLUMNS, RecordingWriter, columns
@@ -23,7 +24,8 @@ def truth_values(truth: Truth | None) -> np.ndarray:
     if truth is None:
         return _NO_TRUTH
     q = np.asarray(truth.quat_base_tcp, dtype=float)
-    q = q / np.linalg.norm(q)
+    # np.linalg.norm of a vector is the square root of its dot with itself: the same number.
+    q = q / (math.sqrt(q.dot(q)) if q.ndim == 1 else np.linalg.norm(q))
     hand = _NO_HAND if truth.hand_wrench_base is None else truth.hand_wrench_base
     return np.concatenate([truth.p_base_tcp, q if q[0] >= 0 else -q, hand])
 
@@ -40,7 +42,7 @@ def tick_row(tick: Tick) -> np.ndarray:
             tick.state.q,
             r.q_command,
             kin.p_base_tcp,
-            matrix_to_quat_wxyz(kin.R_base_tcp),
+            matrix_to_quat_wxyz_fast(kin.R_base_tcp),
             tick.sample.wrench.force,
             tick.sample.wrench.torque,
             r.hand_in_sensor.force,

@@ -4,18 +4,23 @@ replaced: each old form is kept here as the oracle."""
 from __future__ import annotations
 
 import io
+import math
 from pathlib import Path
 
 import mujoco
 import numpy as np
 import pytest
+from hg_sim.hand import MAX_SUBSTEP, Hand, HandConfig, Intent
+from hg_sim.operator import Operator
 from hg_sim.robot import SimRobot
-from hg_sim.twin import RobotGravityModel, TwinArm, as_slice
+from hg_sim.twin import RobotGravityModel, TwinArm, as_slice, quat_wxyz_of
 
 from hgcli import session
-from hgcli.api import PluginContext, model_path_for
+from hgcli.api import PluginContext, Truth, exp_so3, matrix_to_quat_wxyz, model_path_for
 from hgcli.cli.common import default_scenario
+from hgcli.core.spatial import matrix_to_quat_wxyz_fast
 from hgcli.recording import COLUMNS, RecordingWriter
+from hgcli.sinks import truth_values
 
 # ---- the old forms ------------------------------------------------------------------------
 
@@ -41,6 +46,10 @@ class OldIdealRobot(SimRobot):
             )
             mujoco.mj_step(self.model, self.data)
 
+    def _truth(self) -> Truth:
+        p, R = self.tcp_pose()
+        return Truth(p, matrix_to_quat_wxyz(R), self._hand.copy() if self.operator else None)
+
 
 class OldTwinArm(TwinArm):
     """The twin's position loop as it was: gathers by index arrays, a full mj_forward for the
@@ -64,6 +73,182 @@ class OldTwinArm(TwinArm):
             lost = self.stiffness * delta * (1.0 - self._softness(delta))
             self.data.qfrc_applied[self.ix.link_dof] += lost
         mujoco.mj_step(self.model, self.data)
+
+
+class OlderTwinArm(OldTwinArm):
+    """The twin before its per-step code was bound once: the physics step with _softness as it
+    is, the reported state with the transmission torque of _softness and matrix_to_quat_wxyz."""
+
+    def transmission_torque(self) -> np.ndarray:
+        delta = self.data.qpos[self.ix.link_qpos]
+        ddelta = self.data.qvel[self.ix.link_dof]
+        return self.stiffness * delta * self._softness(delta) + (
+            self.cfg.transmission_damping * ddelta)
+
+    def state(self, time: float, events: tuple[str, ...], hand: np.ndarray | None):  # type: ignore[no-untyped-def]
+        s = super().state(time, events, hand)
+        R = self.data.site_xmat[self.tcp_site].reshape(3, 3)
+        return s._replace(truth=s.truth._replace(quat_base_tcp=matrix_to_quat_wxyz(R)))
+
+
+def old_softness(stiffness: np.ndarray, delta: np.ndarray, softening: float,
+                 softening_torque: float) -> np.ndarray:
+    """TwinArm._softness as it is (and was)."""
+    torque = np.abs(stiffness * delta)
+    return 1.0 - softening * np.exp(-((torque / softening_torque) ** 2))
+
+
+def old_tremor(t: float, terms: list, amplitude: float) -> np.ndarray:  # type: ignore[type-arg]
+    """Operator._tremor as it was: 3-vectors."""
+    out = np.zeros(3)
+    for hz, phase, direction in terms:
+        out += np.sin(2 * np.pi * hz * t + phase) * direction
+    return amplitude / np.sqrt(len(terms)) * out
+
+
+def old_off_axis_direction(op: Operator, t: float, main: np.ndarray) -> np.ndarray:
+    """Operator._off_axis_direction as it was: its frequencies built at every call."""
+    v = op._wander @ np.sin(2 * np.pi * np.array([0.11, 0.17, 0.23]) * t + op._wander_phase)
+    v = v - np.dot(v, main) * main
+    n = float(np.sqrt(np.dot(v, v)))
+    return v / n if n > 1e-9 else np.zeros(3)
+
+
+def old_regulate_loop(hand: Hand, n: int, h: float, follow: float, v_anchor: np.ndarray,
+                      force: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Hand._regulate's integration as it was, on 3-vectors: (muscle, v_hand, stretch)."""
+    cfg = hand.cfg
+    k, m, d = cfg.stiffness, cfg.mass, cfg.damping
+    muscle, v_hand, stretch = hand._muscle, hand._v_hand, hand._stretch
+    for _ in range(n):
+        muscle = muscle + follow * (force - muscle)
+        spring = k * stretch + d * (v_hand - v_anchor)
+        v_hand = v_hand + h * (muscle - spring) / m
+        stretch = stretch + h * (v_hand - v_anchor)
+    return muscle, v_hand, stretch
+
+
+def old_truth_quat(q: np.ndarray) -> np.ndarray:
+    """truth_values' quaternion as it was: normalised by np.linalg.norm."""
+    q = np.asarray(q, dtype=float)
+    q = q / np.linalg.norm(q)
+    return q if q[0] >= 0 else -q
+
+
+# ---- small forms, property tests ------------------------------------------------------------
+
+
+def _matrices(rng: np.random.Generator, n: int) -> list[np.ndarray]:
+    out = []
+    for i in range(n):
+        R = exp_so3(rng.normal(size=3) * rng.uniform(0.0, 3.3)) if i % 3 else rng.normal(
+            size=(3, 3))
+        if i % 7 == 0:
+            R = np.diag(rng.choice([-1.0, 1.0], 3)) @ R if i % 2 else R.round(1)
+        out.append(R)
+    out += [np.eye(3), -np.eye(3), np.diag([1.0, -1.0, -1.0]), np.diag([-1.0, 1.0, -1.0]),
+            np.diag([-1.0, -1.0, 1.0]), np.zeros((3, 3)), np.full((3, 3), np.nan),
+            np.full((3, 3), np.inf)]
+    return out
+
+
+@pytest.mark.parametrize("fast", [matrix_to_quat_wxyz_fast, quat_wxyz_of])
+def test_the_fast_quaternion_is_matrix_to_quat_wxyz_bit_for_bit(fast) -> None:  # type: ignore[no-untyped-def]
+    with np.errstate(all="ignore"):
+        for R in _matrices(np.random.default_rng(11), 6000):
+            assert np.array_equal(fast(R), matrix_to_quat_wxyz(R), equal_nan=True), R
+        # Negative control: the quaternion of another rotation is seen.
+        R = exp_so3(np.array([0.3, -0.2, 0.1]))
+        assert not np.array_equal(fast(R), matrix_to_quat_wxyz(R @ exp_so3(np.full(3, 1e-9))))
+
+
+def test_the_truth_quaternion_is_normalised_as_before() -> None:
+    rng = np.random.default_rng(12)
+    for _ in range(3000):
+        q = rng.normal(size=4) * 10.0 ** rng.integers(-3, 3)
+        new = truth_values(Truth(np.zeros(3), q, None))[3:7]
+        assert np.array_equal(new, old_truth_quat(q))
+    assert not np.array_equal(truth_values(Truth(np.zeros(3), q, None))[3:7], q)
+
+
+def test_the_twins_softening_is_softness_bit_for_bit() -> None:
+    robot = _robot(SimRobot, "realistic")
+    with robot:
+        twin = robot._twin
+        assert twin is not None and twin._fast
+        rng = np.random.default_rng(13)
+        cfg = twin.cfg
+        for i in range(400):
+            scale = 10.0 ** rng.uniform(-7, -1)
+            twin.data.qpos[twin.ix.link_qpos] = rng.normal(size=7) * scale
+            twin.data.qvel[twin.ix.link_dof] = rng.normal(size=7)
+            if i == 0:
+                twin.data.qpos[twin.ix.link_qpos] = [0.0, -0.0, 1e-300, -1e-300, 1.0, -1.0, 0.1]
+            delta = twin.data.qpos[twin.ix.link_qpos]
+            old = twin.stiffness * delta * old_softness(
+                twin.stiffness, delta, cfg.softening, cfg.softening_torque) + (
+                cfg.transmission_damping * twin.data.qvel[twin.ix.link_dof])
+            assert np.array_equal(twin.transmission_torque(), old)
+            # The physics step's applied force on the link sides: 0 + lost, as it was.
+            lost = twin.stiffness * delta * (1.0 - old_softness(
+                twin.stiffness, delta, cfg.softening, cfg.softening_torque))
+            expect = np.zeros(7)
+            expect += lost
+            q_before = twin.data.qpos.copy()
+            qvel_before = twin.data.qvel.copy()
+            twin._physics_step(twin.data.ctrl.copy())
+            applied = twin.data.qfrc_applied[twin.ix.link_dof]
+            assert np.array_equal(applied, expect)
+            assert np.array_equal(np.signbit(applied), np.signbit(expect))
+            twin.data.qpos[:] = q_before
+            twin.data.qvel[:] = qvel_before
+        # Negative control: without the softening the torque is another one.
+        assert not np.array_equal(twin.transmission_torque(), twin.stiffness * delta + (
+            cfg.transmission_damping * twin.data.qvel[twin.ix.link_dof]))
+
+
+def test_the_tremor_and_the_wander_are_as_before() -> None:
+    scenario = default_scenario("sim", "paper")
+    from hg_sim.operator import Scenario
+
+    from hgcli.api import load_config
+
+    op = Operator(load_config(Scenario, scenario), 3)
+    rng = np.random.default_rng(14)
+    for _ in range(2000):
+        t = float(rng.uniform(0.0, 100.0))
+        amplitude = float(rng.uniform(0.0, 2.0))
+        for terms in (op._tremor_f, op._tremor_m):
+            assert np.array_equal(op._tremor(t, terms, amplitude),
+                                  old_tremor(t, terms, amplitude))
+        main = rng.normal(size=3)
+        main /= np.sqrt(main @ main)
+        assert np.array_equal(op._off_axis_direction(t, main),
+                              old_off_axis_direction(op, t, main))
+    assert not np.array_equal(op._tremor(t, op._tremor_f, 1.0),
+                              old_tremor(t + 1e-6, op._tremor_f, 1.0))
+
+
+def test_the_hands_regulation_is_as_before() -> None:
+    rng = np.random.default_rng(15)
+    hand = Hand(HandConfig.REALISTIC, 4, np.zeros(3))
+    zero = np.zeros(3)
+    hand._regulate(0.0, zero, Intent(zero, zero, zero, zero, 1.0, True, (), False))  # closes
+    for _ in range(2000):
+        hand._muscle, hand._v_hand, hand._stretch = (rng.normal(size=3) for _ in range(3))
+        dt = float(rng.choice([1e-3, 4e-4, 2.5e-3, float(rng.uniform(1e-5, 3e-3))]))
+        n = max(1, math.ceil(dt / MAX_SUBSTEP - 1e-9))
+        h = dt / n
+        follow = 1.0 - math.exp(-h / hand.cfg.regulation_time)
+        v_anchor, force = rng.normal(size=3), rng.normal(size=3) * 20.0
+        muscle, v_hand, stretch = old_regulate_loop(hand, n, h, follow, v_anchor, force)
+        cfg = hand.cfg
+        old = cfg.stiffness * stretch + cfg.damping * (v_hand - v_anchor)
+        new = hand._regulate(dt, v_anchor, Intent(force, zero, zero, zero, 1.0, True, (), False))
+        assert np.array_equal(new, old)
+        assert np.array_equal(hand._muscle, muscle) and np.array_equal(hand._v_hand, v_hand)
+        assert np.array_equal(hand._stretch, stretch)
+    assert not np.array_equal(new, old * (1.0 + 1e-15) + 1e-300)
 
 
 # ---- the gravity model ----------------------------------------------------------------------
@@ -112,7 +297,8 @@ def _play(robot: SimRobot, ticks: int, offset: float = 0.0) -> list[np.ndarray]:
         q0 = robot.read().q.copy()
         for i in range(ticks):
             s = robot.read()
-            out.append(np.concatenate([s.q, s.tau_measured, s.tau_external, s.truth.p_base_tcp]))
+            out.append(np.concatenate([s.q, s.tau_measured, s.tau_external, s.truth.p_base_tcp,
+                                       s.truth.quat_base_tcp, s.q_commanded]))
             robot.command(q0 + 0.02 * np.sin(0.01 * i + np.arange(7)) + offset)
     return out
 
@@ -128,10 +314,10 @@ def test_the_ideal_arm_steps_as_before() -> None:
 
 def test_the_twin_steps_as_before(monkeypatch: pytest.MonkeyPatch) -> None:
     new = _play(_robot(SimRobot, "realistic"), 300)
-    monkeypatch.setattr("hg_sim.robot.TwinArm", OldTwinArm)
+    monkeypatch.setattr("hg_sim.robot.TwinArm", OlderTwinArm)
     old_robot = _robot(SimRobot, "realistic")
     old = _play(old_robot, 300)
-    assert isinstance(old_robot._twin, OldTwinArm)
+    assert isinstance(old_robot._twin, OlderTwinArm)
     assert all(np.array_equal(a, b) for a, b in zip(new, old, strict=True))
     off = _play(_robot(SimRobot, "realistic"), 300, offset=1e-12)
     assert not all(np.array_equal(a, b) for a, b in zip(new, off, strict=True))

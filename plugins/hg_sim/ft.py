@@ -54,7 +54,7 @@ class FlangeFTSource(WrenchSource):
         w = raw.wrench.as_array() + self._bias + self.rng.normal(0.0, 1.0, 6) * self._sigma
         if self.cfg.nan_at is not None and state.time >= self.cfg.nan_at:
             w[2] = np.nan
-        if not np.all(np.isfinite(w)):
+        if not np.isfinite(w).all():  # np.all's dispatch costs more than the test
             raise NonFiniteSampleError("flange F/T", w.tolist())
         self._last = WrenchSample(Wrench.from_array(w), raw.time)
         return self._last

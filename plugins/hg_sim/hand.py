@@ -256,6 +256,7 @@ class Hand:
         )
         self._off_grip = bool(np.any(self.offset_in_tcp) or cfg.wander > 0.0)
         self._twists = cfg.involuntary_moment > 0.0
+        self._damping = cfg.damping  # d = 2 zeta sqrt(k m), once
         # The compliant arm's state: spring stretch x_h - c, hand velocity, muscle force.
         self._touching = False
         self._stretch = np.zeros(3)
@@ -306,7 +307,7 @@ class Hand:
     def _regulate(self, dt: float, v_anchor: Array, intent: Intent) -> Array:
         """Advance the compliant arm by dt [s]; the spring-damper's force on the tool [N]."""
         cfg = self.cfg
-        k, m, d = cfg.stiffness, cfg.mass, cfg.damping
+        k, m, d = cfg.stiffness, cfg.mass, self._damping
         if not intent.on_tool:
             self._touching = False
             return np.zeros(3)
@@ -320,9 +321,25 @@ class Hand:
             n = max(1, math.ceil(dt / MAX_SUBSTEP - 1e-9))
             h = dt / n
             follow = 1.0 - math.exp(-h / cfg.regulation_time)
-            for _ in range(n):  # semi-implicit Euler; the anchor moves at v_anchor meanwhile
-                self._muscle = self._muscle + follow * (intent.force - self._muscle)
-                spring = k * self._stretch + d * (self._v_hand - v_anchor)
-                self._v_hand = self._v_hand + h * (self._muscle - spring) / m
-                self._stretch = self._stretch + h * (self._v_hand - v_anchor)
+            # Semi-implicit Euler; the anchor moves at v_anchor meanwhile. Per axis on Python
+            # floats: the element-wise arithmetic of the 3-vector form (kept as the oracle in
+            # tests/test_sim_speed_equivalence.py), in the same order, without numpy's per-call
+            # cost on three values.
+            muscle, stretch, v_hand, force = [], [], [], []
+            for f, u, x, v, va in zip(intent.force.tolist(), self._muscle.tolist(),
+                                      self._stretch.tolist(), self._v_hand.tolist(),
+                                      v_anchor.tolist(), strict=True):
+                for _ in range(n):
+                    u = u + follow * (f - u)
+                    spring = k * x + d * (v - va)
+                    v = v + h * (u - spring) / m
+                    x = x + h * (v - va)
+                muscle.append(u)
+                stretch.append(x)
+                v_hand.append(v)
+                force.append(k * x + d * (v - va))  # the spring-damper's force, as below
+            self._muscle = np.array(muscle)
+            self._stretch = np.array(stretch)
+            self._v_hand = np.array(v_hand)
+            return np.array(force)
         return k * self._stretch + d * (self._v_hand - v_anchor)

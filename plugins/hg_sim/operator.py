@@ -92,6 +92,10 @@ def _unit(v: Array) -> Array:
     return v / norm(v)
 
 
+#: The wander's angular frequencies [rad/s], 2 pi (0.11, 0.17, 0.23) Hz, computed once.
+_WANDER_OMEGA = 2 * np.pi * np.array([0.11, 0.17, 0.23])
+
+
 def _off(events: tuple[str, ...], done: bool) -> Intent:
     """Hands off the tool: no force, no moment."""
     zero = np.zeros(3)
@@ -134,6 +138,7 @@ class Operator:
         self._tremor_m = self._tremor_terms()
         self._wander = self.rng.normal(size=(3, 3))
         self._wander_phase = self.rng.uniform(0, 2 * np.pi, size=3)
+        self._units: dict[int, Array] = {}  # id of a phase -> its unit direction
 
     def _tremor_terms(self) -> list[tuple[float, float, Array]]:
         terms = []
@@ -145,17 +150,35 @@ class Operator:
 
     @staticmethod
     def _tremor(t: float, terms: list[tuple[float, float, Array]], amplitude: float) -> Array:
-        out = np.zeros(3)
+        """amplitude / sqrt(len(terms)) * sum of sin(2 pi hz t + phase) * direction.
+
+        Per axis on Python floats (numpy's sin kept): the element-wise arithmetic of the
+        3-vector form, accumulated from 0.0 in the same order, bit for bit (the old form is
+        the oracle of tests/test_sim_speed_equivalence.py)."""
+        x = y = z = 0.0
         for hz, phase, direction in terms:
-            out += np.sin(2 * np.pi * hz * t + phase) * direction
-        return amplitude / np.sqrt(len(terms)) * out
+            s = float(np.sin(2 * np.pi * hz * t + phase))
+            dx, dy, dz = direction.tolist()
+            x, y, z = x + s * dx, y + s * dy, z + s * dz
+        a = amplitude / math.sqrt(len(terms))
+        return np.array([a * x, a * y, a * z])
 
     def _off_axis_direction(self, t: float, main: Array) -> Array:
         # A direction perpendicular to the main one that wanders slowly (0.1-0.3 Hz).
-        v = self._wander @ np.sin(2 * np.pi * np.array([0.11, 0.17, 0.23]) * t + self._wander_phase)
+        v = self._wander @ np.sin(_WANDER_OMEGA * t + self._wander_phase)
         v = v - np.dot(v, main) * main
         n = norm(v)
         return v / n if n > 1e-9 else np.zeros(3)
+
+    def _direction(self, phase: Phase) -> Array:
+        """The phase's unit direction (read-only), computed once per phase."""
+        key = id(phase)
+        unit = self._units.get(key)
+        if unit is None:
+            unit = _unit(np.asarray(phase.direction, dtype=float))
+            unit.setflags(write=False)
+            self._units[key] = unit
+        return unit
 
     @property
     def phase(self) -> Phase | None:
@@ -169,7 +192,7 @@ class Operator:
         assert self._start_pose is not None
         p0, R0 = self._start_pose
         if phase.kind == "push":
-            return float(np.dot(p_tcp - p0, _unit(np.asarray(phase.direction))))
+            return float(np.dot(p_tcp - p0, self._direction(phase)))
         if phase.kind == "tilt":
             return float(np.degrees(np.arccos(np.clip(np.dot(R0[:, 2], R_tcp[:, 2]), -1, 1))))
         if phase.kind == "spin":
@@ -198,7 +221,7 @@ class Operator:
         if phase.kind == "spin":
             main = R_tcp[:, 2] * np.sign(np.dot(phase.direction, [0, 0, 1]) or 1.0)
         else:
-            main = _unit(np.asarray(phase.direction, dtype=float))
+            main = self._direction(phase)
         done_so_far = self.progress(phase, p_tcp, R_tcp)
         remaining = phase.target - done_so_far
         if self._release_start is None:
@@ -230,16 +253,17 @@ class Operator:
         side = self._off_axis_direction(t, main)
         tremor = phase.tremor if self.hand_config.tremor is None else self.hand_config.tremor
         shake = self._tremor(t, self._tremor_f, tremor)
+        level_shake = level * shake  # the tremor force, once
         if phase.kind == "push":
             intended = main * main_value + side * phase.off_axis * main_value
-            ideal = intended + level * shake
+            ideal = intended + level_shake
             moment = level * self._tremor(t, self._tremor_m, phase.tremor_moment)
         else:
             moment = main * main_value + side * phase.off_axis * main_value
             moment = moment + level * self._tremor(t, self._tremor_m, phase.tremor_moment)
             intended = level * (side * phase.off_axis_force)
             ideal = level * (side * phase.off_axis_force + shake)
-        return Intent(intended, level * shake, ideal, moment, hold, True, tuple(events), False)
+        return Intent(intended, level_shake, ideal, moment, hold, True, tuple(events), False)
 
     def _start(self, index: int, t: float, p_tcp: Array, R_tcp: Array) -> None:
         self._index = index

@@ -37,7 +37,6 @@ from hgcli.api import (
     Truth,
     Wrench,
     WrenchSample,
-    cross,
     load_config,
     load_tool,
     matrix_to_quat_wxyz,
@@ -51,6 +50,7 @@ from .twin import (
     TwinArm,
     TwinConfig,
     joint_errors,
+    quat_wxyz_of,
     two_mass_mjcf,
     with_fixture,
 )
@@ -314,7 +314,7 @@ class SimRobot(RobotDriver):
 
     def command(self, q: np.ndarray) -> None:
         q = np.asarray(q, dtype=float)
-        if q.shape != (self._n,) or not np.all(np.isfinite(q)):
+        if q.shape != (self._n,) or not np.isfinite(q).all():
             raise DriverError(
                 f"joint command must be {self._n} finite values, got {q.tolist()}"
             )
@@ -419,8 +419,10 @@ class SimRobot(RobotDriver):
         self.operator_done = hand.done
         grip = self.data.site_xpos[self._grip_site]
         com = self.data.xipos[self._tool_body]
-        # xfrc_applied acts at the body's centre of mass: move the grip force there.
-        torque = hand.moment + cross(grip - com, hand.force)
+        # xfrc_applied acts at the body's centre of mass: move the grip force there. The cross
+        # product is cross()'s, on Python floats (the same products and differences).
+        (ax, ay, az), (bx, by, bz) = (grip - com).tolist(), hand.force.tolist()
+        torque = hand.moment + np.array([ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx])
         self.data.xfrc_applied[self._tool_body] = np.concatenate([hand.force, torque])
         self._hand = np.concatenate([hand.force, hand.moment])
 
@@ -437,7 +439,7 @@ class SimRobot(RobotDriver):
 
     def _truth(self) -> Truth:
         p, R = self.tcp_pose()
-        return Truth(p, matrix_to_quat_wxyz(R), self._hand.copy() if self.operator else None)
+        return Truth(p, quat_wxyz_of(R), self._hand.copy() if self.operator else None)
 
     def _make_state(self) -> RobotState:
         if self._twin is not None:

@@ -34,6 +34,7 @@ Every parameter, its range and its source: ``configs/sim/realistic.toml`` and
 
 from __future__ import annotations
 
+import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
@@ -47,8 +48,47 @@ from hgcli.api import RobotState, Strict, Truth, matrix_to_quat_wxyz
 
 Array = NDArray[np.float64]
 
+_mj_kinematics, _mj_compos, _mj_rne, _mj_step = (
+    mujoco.mj_kinematics, mujoco.mj_comPos, mujoco.mj_rne, mujoco.mj_step)
+
 ORIENTATION_ATTRS = ("quat", "euler", "axisangle", "xyaxes", "zaxis")
 DERIVATIVE_CUTOFF_HZ = 20.0  # the robot's filter of joint speed and acceleration (assumed)
+
+
+def quat_wxyz_of(R: Array) -> NDArray[np.float64]:
+    """``matrix_to_quat_wxyz``, bit for bit, at a fraction of its cost on one matrix (a copy
+    of ``hgcli.core.spatial.matrix_to_quat_wxyz_fast``: plugins import hgcli.api only): the
+    same operations in the same order on Python floats (IEEE double, as numpy's scalars), the
+    normalisation by sqrt of numpy's own dot. A matrix whose branch would take the square root
+    of a number <= 0, or has a non-finite entry, goes to ``matrix_to_quat_wxyz``."""
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()
+    t = r00 + r11 + r22
+    if not math.isfinite(t):
+        return matrix_to_quat_wxyz(R)
+    if t > 0:
+        s = math.sqrt(t + 1.0) * 2
+        q = [0.25 * s, (r21 - r12) / s, (r02 - r20) / s, (r10 - r01) / s]
+    elif r00 > r11 and r00 > r22:
+        a = 1.0 + r00 - r11 - r22
+        if not 0.0 < a < math.inf:
+            return matrix_to_quat_wxyz(R)
+        s = math.sqrt(a) * 2
+        q = [(r21 - r12) / s, 0.25 * s, (r01 + r10) / s, (r02 + r20) / s]
+    elif r11 > r22:
+        a = 1.0 + r11 - r00 - r22
+        if not 0.0 < a < math.inf:
+            return matrix_to_quat_wxyz(R)
+        s = math.sqrt(a) * 2
+        q = [(r02 - r20) / s, (r01 + r10) / s, 0.25 * s, (r12 + r21) / s]
+    else:
+        a = 1.0 + r22 - r00 - r11
+        if not 0.0 < a < math.inf:
+            return matrix_to_quat_wxyz(R)
+        s = math.sqrt(a) * 2
+        q = [(r10 - r01) / s, (r02 + r20) / s, (r12 + r21) / s, 0.25 * s]
+    out = np.array(q)
+    out /= math.sqrt(out.dot(out))  # np.linalg.norm of a vector: sqrt of its dot
+    return out if out[0] >= 0 else -out
 
 
 class TwinConfig(Strict):
@@ -393,6 +433,36 @@ class TwinArm:
         self.tcp_site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "tcp")
         self._fractions: dict[int, Array] = {}  # substep -> i / substeps, as a column
         self._derivative_alpha = 1.0 - np.exp(-2.0 * np.pi * DERIVATIVE_CUTOFF_HZ * period)
+        self._bind_step()
+
+    def _bind_step(self) -> None:
+        """What :meth:`_physics_step` uses at every physics step, looked up once: views of the
+        state's motor and link sides and of the applied forces, the gravity model's state and
+        scratch buffers. The per-call cost of small numpy operations is most of a step's; the
+        arithmetic stays the old one, element by element (tests/test_sim_speed_equivalence)."""
+        d, n = self.data, self.n
+        slices = all(isinstance(s, slice) for s in (self._motor_q, self._motor_v,
+                                                     self._link_q, self._link_v))
+        static = self.robot_model._static
+        self._fast = slices and static.qpos.shape == (n,)
+        if not self._fast:
+            return
+        self._qpos_motor = d.qpos[self._motor_q]
+        self._qpos_link = d.qpos[self._link_q]
+        self._applied_motor = d.qfrc_applied[self._motor_v]
+        self._applied_link = d.qfrc_applied[self._link_v]
+        # Every degree of freedom is a motor or a link side: each step overwrites all of the
+        # applied forces and the zeroing before is not needed.
+        covered = set(self.ix.motor_dof.tolist()) | set(self.ix.link_dof.tolist())
+        self._covers = covered == set(range(self.model.nv))
+        self._g_model, self._g_data, self._g_bias = (
+            self.robot_model.model, static, self.robot_model._bias)
+        self._g_qpos = static.qpos
+        self._sd = np.empty(n)  # stiffness * delta
+        self._soft = np.empty(n)
+        self._offsets = self.sensors.zero_offsets
+        self._softening = float(self.cfg.softening)
+        self._softening_torque = float(self.cfg.softening_torque)
 
     # -- state ---------------------------------------------------------------------------------
     @property
@@ -408,8 +478,21 @@ class TwinArm:
         """What the torque sensors see: the elastic element's torque, load on the link side."""
         delta = self.data.qpos[self._link_q]
         ddelta = self.data.qvel[self._link_v]
-        return self.stiffness * delta * self._softness(delta) + (
-            self.cfg.transmission_damping * ddelta)
+        if not self._fast:
+            return self.stiffness * delta * self._softness(delta) + (
+                self.cfg.transmission_damping * ddelta)
+        # (stiffness * delta) * _softness(delta) + damping * ddelta in fewer numpy calls, the
+        # same operations in the same order (see _physics_step).
+        sd = self.stiffness * delta
+        soft = sd / self._softening_torque
+        np.multiply(soft, soft, out=soft)
+        np.negative(soft, out=soft)
+        np.exp(soft, out=soft)
+        np.multiply(self._softening, soft, out=soft)
+        np.subtract(1.0, soft, out=soft)
+        np.multiply(sd, soft, out=sd)
+        sd += self.cfg.transmission_damping * ddelta
+        return sd
 
     def _softness(self, delta: Array) -> Array:
         torque = np.abs(self.stiffness * delta)
@@ -487,6 +570,42 @@ class TwinArm:
             self._physics_step(setpoint)
 
     def _physics_step(self, setpoint: Array) -> None:
+        if not self._fast:
+            self._physics_step_general(setpoint)
+            return
+        d = self.data
+        d.ctrl[:] = setpoint
+        # The robot's gravity feed-forward (RobotGravityModel.torque, its steps inline), at the
+        # measured motor angles written straight into the model's state.
+        np.add(self._qpos_motor, self._offsets, out=self._g_qpos)
+        g_model, g_data = self._g_model, self._g_data
+        _mj_kinematics(g_model, g_data)
+        _mj_compos(g_model, g_data)
+        _mj_rne(g_model, g_data, 0, self._g_bias)
+        if not self._covers:
+            d.qfrc_applied[:] = 0.0
+        self._applied_motor[:] = self._g_bias
+        link = self._applied_link
+        if self._softening:
+            # stiffness * delta * (1 - softness(delta)), softness as _softness computes it:
+            # 1 - softening * exp(-((|stiffness * delta| / softening_torque) ** 2)); the
+            # square of |x| / c is the square of x / c, bit for bit.
+            sd, soft = self._sd, self._soft
+            np.multiply(self.stiffness, self._qpos_link, out=sd)
+            np.divide(sd, self._softening_torque, out=soft)
+            np.multiply(soft, soft, out=soft)
+            np.negative(soft, out=soft)
+            np.exp(soft, out=soft)
+            np.multiply(self._softening, soft, out=soft)
+            np.subtract(1.0, soft, out=soft)
+            np.subtract(1.0, soft, out=soft)
+            np.multiply(sd, soft, out=soft)
+            np.add(soft, 0.0, out=link)  # 0 + lost, as the old `applied[link] += lost`
+        else:
+            link[:] = 0.0
+        _mj_step(self.model, d)
+
+    def _physics_step_general(self, setpoint: Array) -> None:
         d = self.data
         d.ctrl[:] = setpoint
         # The robot's gravity feed-forward, from its own model at its measured motor angles.
@@ -514,7 +633,8 @@ class TwinArm:
         return self._qd.copy(), self._qdd.copy()
 
     def state(self, time: float, events: tuple[str, ...], hand: Array | None) -> RobotState:
-        q = self.sensors.joint_positions(self.theta)
+        # The motor angles as a view when they are one (joint_positions makes a new array).
+        q = self.sensors.joint_positions(self._qpos_motor if self._fast else self.theta)
         tau = self.sensors.joint_torques(self.transmission_torque())
         # The robot's own rigid-body model, at its measured joints and their filtered
         # derivatives: what the arm's weight and motion exert on the joints. What is left of
@@ -527,5 +647,5 @@ class TwinArm:
         return RobotState(
             time=time, q=q, tau_measured=tau, tau_external=tau_ext, events=events,
             q_commanded=self.ctrl_to + self.sensors.zero_offsets,
-            truth=Truth(p, matrix_to_quat_wxyz(R), hand),
+            truth=Truth(p, quat_wxyz_of(R), hand),
         )
