@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from hgcli.core.spatial import matrix_to_quat_wxyz_fast
+from hgcli.core.spatial import matrix_to_quat_wxyz
 from hgcli.loop import Tick
 from hgcli.plugin_api import Truth
 from hgcli.recording import TRUTH_COLUMNS, RecordingWriter, columns
@@ -42,7 +42,7 @@ def tick_row(tick: Tick) -> np.ndarray:
             tick.state.q,
             r.q_command,
             kin.p_base_tcp,
-            matrix_to_quat_wxyz_fast(kin.R_base_tcp),
+            matrix_to_quat_wxyz(kin.R_base_tcp),
             tick.sample.wrench.force,
             tick.sample.wrench.torque,
             r.hand_in_sensor.force,

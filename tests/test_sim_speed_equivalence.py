@@ -13,12 +13,12 @@ import pytest
 from hg_sim.hand import MAX_SUBSTEP, Hand, HandConfig, Intent
 from hg_sim.operator import Operator
 from hg_sim.robot import SimRobot
-from hg_sim.twin import RobotGravityModel, TwinArm, as_slice, quat_wxyz_of
+from hg_sim.twin import RobotGravityModel, TwinArm, as_slice
 
 from hgcli import session
 from hgcli.api import PluginContext, Truth, exp_so3, matrix_to_quat_wxyz, model_path_for
 from hgcli.cli.common import default_scenario
-from hgcli.core.spatial import matrix_to_quat_wxyz_fast
+from hgcli.core.spatial import _matrix_to_quat_wxyz_numpy
 from hgcli.recording import COLUMNS, RecordingWriter
 from hgcli.sinks import truth_values
 
@@ -48,7 +48,7 @@ class OldIdealRobot(SimRobot):
 
     def _truth(self) -> Truth:
         p, R = self.tcp_pose()
-        return Truth(p, matrix_to_quat_wxyz(R), self._hand.copy() if self.operator else None)
+        return Truth(p, _matrix_to_quat_wxyz_numpy(R), self._hand.copy() if self.operator else None)
 
 
 class OldTwinArm(TwinArm):
@@ -88,7 +88,7 @@ class OlderTwinArm(OldTwinArm):
     def state(self, time: float, events: tuple[str, ...], hand: np.ndarray | None):  # type: ignore[no-untyped-def]
         s = super().state(time, events, hand)
         R = self.data.site_xmat[self.tcp_site].reshape(3, 3)
-        return s._replace(truth=s.truth._replace(quat_base_tcp=matrix_to_quat_wxyz(R)))
+        return s._replace(truth=s.truth._replace(quat_base_tcp=_matrix_to_quat_wxyz_numpy(R)))
 
 
 def old_softness(stiffness: np.ndarray, delta: np.ndarray, softening: float,
@@ -152,14 +152,14 @@ def _matrices(rng: np.random.Generator, n: int) -> list[np.ndarray]:
     return out
 
 
-@pytest.mark.parametrize("fast", [matrix_to_quat_wxyz_fast, quat_wxyz_of])
-def test_the_fast_quaternion_is_matrix_to_quat_wxyz_bit_for_bit(fast) -> None:  # type: ignore[no-untyped-def]
+def test_the_float_quaternion_is_the_numpy_forms_bit_for_bit() -> None:
+    old = _matrix_to_quat_wxyz_numpy  # the form before: the oracle
     with np.errstate(all="ignore"):
         for R in _matrices(np.random.default_rng(11), 6000):
-            assert np.array_equal(fast(R), matrix_to_quat_wxyz(R), equal_nan=True), R
+            assert np.array_equal(matrix_to_quat_wxyz(R), old(R), equal_nan=True), R
         # Negative control: the quaternion of another rotation is seen.
         R = exp_so3(np.array([0.3, -0.2, 0.1]))
-        assert not np.array_equal(fast(R), matrix_to_quat_wxyz(R @ exp_so3(np.full(3, 1e-9))))
+        assert not np.array_equal(matrix_to_quat_wxyz(R), old(R @ exp_so3(np.full(3, 1e-9))))
 
 
 def test_the_truth_quaternion_is_normalised_as_before() -> None:

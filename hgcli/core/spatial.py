@@ -106,7 +106,46 @@ def rpy_to_matrix(rpy: Vec3) -> Mat3:
 
 
 def matrix_to_quat_wxyz(R: Mat3) -> NDArray[np.float64]:
-    """Unit quaternion (w, x, y, z) with w >= 0 of the rotation matrix ``R``."""
+    """Unit quaternion (w, x, y, z) with w >= 0 of the rotation matrix ``R``.
+
+    Computed on Python floats (IEEE doubles, as numpy's scalars), the operations in the order of
+    :func:`_matrix_to_quat_wxyz_numpy` and the normalisation by the square root of numpy's own
+    dot: bit for bit its result, at a fraction of its cost on one matrix (it runs a few times a
+    control tick). A matrix with a non-finite entry, or whose branch would take the root of a
+    number <= 0, is left to the numpy form."""
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()
+    t = r00 + r11 + r22
+    if not math.isfinite(t):
+        return _matrix_to_quat_wxyz_numpy(R)
+    if t > 0:
+        s = math.sqrt(t + 1.0) * 2
+        q = [0.25 * s, (r21 - r12) / s, (r02 - r20) / s, (r10 - r01) / s]
+    elif r00 > r11 and r00 > r22:
+        a = 1.0 + r00 - r11 - r22
+        if not 0.0 < a < math.inf:
+            return _matrix_to_quat_wxyz_numpy(R)
+        s = math.sqrt(a) * 2
+        q = [(r21 - r12) / s, 0.25 * s, (r01 + r10) / s, (r02 + r20) / s]
+    elif r11 > r22:
+        a = 1.0 + r11 - r00 - r22
+        if not 0.0 < a < math.inf:
+            return _matrix_to_quat_wxyz_numpy(R)
+        s = math.sqrt(a) * 2
+        q = [(r02 - r20) / s, (r01 + r10) / s, 0.25 * s, (r12 + r21) / s]
+    else:
+        a = 1.0 + r22 - r00 - r11
+        if not 0.0 < a < math.inf:
+            return _matrix_to_quat_wxyz_numpy(R)
+        s = math.sqrt(a) * 2
+        q = [(r10 - r01) / s, (r02 + r20) / s, (r12 + r21) / s, 0.25 * s]
+    out = np.array(q)
+    out /= math.sqrt(out.dot(out))  # np.linalg.norm of a vector: sqrt of its dot
+    return out if out[0] >= 0 else -out
+
+
+def _matrix_to_quat_wxyz_numpy(R: Mat3) -> NDArray[np.float64]:
+    """:func:`matrix_to_quat_wxyz` on numpy scalars: its older form, and its answer for the
+    matrices the float form hands over (a non-finite entry, a branch's root of a number <= 0)."""
     t = np.trace(R)
     if t > 0:
         s = np.sqrt(t + 1.0) * 2
@@ -130,41 +169,6 @@ def matrix_to_quat_wxyz(R: Mat3) -> NDArray[np.float64]:
         )
     q /= np.linalg.norm(q)
     return q if q[0] >= 0 else -q
-
-
-def matrix_to_quat_wxyz_fast(R: Mat3) -> NDArray[np.float64]:
-    """:func:`matrix_to_quat_wxyz`, bit for bit, at a fraction of its cost on one matrix: the
-    same operations in the same order on Python floats (IEEE double, as numpy's scalars), the
-    normalisation by sqrt of numpy's own dot. A matrix whose branch would take the square root
-    of a number <= 0, or has a non-finite entry, goes to :func:`matrix_to_quat_wxyz`."""
-    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()
-    t = r00 + r11 + r22
-    if not math.isfinite(t):
-        return matrix_to_quat_wxyz(R)
-    if t > 0:
-        s = math.sqrt(t + 1.0) * 2
-        q = [0.25 * s, (r21 - r12) / s, (r02 - r20) / s, (r10 - r01) / s]
-    elif r00 > r11 and r00 > r22:
-        a = 1.0 + r00 - r11 - r22
-        if not 0.0 < a < math.inf:
-            return matrix_to_quat_wxyz(R)
-        s = math.sqrt(a) * 2
-        q = [(r21 - r12) / s, 0.25 * s, (r01 + r10) / s, (r02 + r20) / s]
-    elif r11 > r22:
-        a = 1.0 + r11 - r00 - r22
-        if not 0.0 < a < math.inf:
-            return matrix_to_quat_wxyz(R)
-        s = math.sqrt(a) * 2
-        q = [(r02 - r20) / s, (r01 + r10) / s, 0.25 * s, (r12 + r21) / s]
-    else:
-        a = 1.0 + r22 - r00 - r11
-        if not 0.0 < a < math.inf:
-            return matrix_to_quat_wxyz(R)
-        s = math.sqrt(a) * 2
-        q = [(r10 - r01) / s, (r02 + r20) / s, (r12 + r21) / s, 0.25 * s]
-    out = np.array(q)
-    out /= math.sqrt(out.dot(out))  # np.linalg.norm of a vector: sqrt of its dot
-    return out if out[0] >= 0 else -out
 
 
 def quat_wxyz_to_matrix(q: NDArray[np.float64]) -> Mat3:

@@ -50,7 +50,6 @@ from .twin import (
     TwinArm,
     TwinConfig,
     joint_errors,
-    quat_wxyz_of,
     two_mass_mjcf,
     with_fixture,
 )
@@ -439,7 +438,7 @@ class SimRobot(RobotDriver):
 
     def _truth(self) -> Truth:
         p, R = self.tcp_pose()
-        return Truth(p, quat_wxyz_of(R), self._hand.copy() if self.operator else None)
+        return Truth(p, matrix_to_quat_wxyz(R), self._hand.copy() if self.operator else None)
 
     def _make_state(self) -> RobotState:
         if self._twin is not None:

@@ -34,7 +34,6 @@ Every parameter, its range and its source: ``configs/sim/realistic.toml`` and
 
 from __future__ import annotations
 
-import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
@@ -53,42 +52,6 @@ _mj_kinematics, _mj_compos, _mj_rne, _mj_step = (
 
 ORIENTATION_ATTRS = ("quat", "euler", "axisangle", "xyaxes", "zaxis")
 DERIVATIVE_CUTOFF_HZ = 20.0  # the robot's filter of joint speed and acceleration (assumed)
-
-
-def quat_wxyz_of(R: Array) -> NDArray[np.float64]:
-    """``matrix_to_quat_wxyz``, bit for bit, at a fraction of its cost on one matrix (a copy
-    of ``hgcli.core.spatial.matrix_to_quat_wxyz_fast``: plugins import hgcli.api only): the
-    same operations in the same order on Python floats (IEEE double, as numpy's scalars), the
-    normalisation by sqrt of numpy's own dot. A matrix whose branch would take the square root
-    of a number <= 0, or has a non-finite entry, goes to ``matrix_to_quat_wxyz``."""
-    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()
-    t = r00 + r11 + r22
-    if not math.isfinite(t):
-        return matrix_to_quat_wxyz(R)
-    if t > 0:
-        s = math.sqrt(t + 1.0) * 2
-        q = [0.25 * s, (r21 - r12) / s, (r02 - r20) / s, (r10 - r01) / s]
-    elif r00 > r11 and r00 > r22:
-        a = 1.0 + r00 - r11 - r22
-        if not 0.0 < a < math.inf:
-            return matrix_to_quat_wxyz(R)
-        s = math.sqrt(a) * 2
-        q = [(r21 - r12) / s, 0.25 * s, (r01 + r10) / s, (r02 + r20) / s]
-    elif r11 > r22:
-        a = 1.0 + r11 - r00 - r22
-        if not 0.0 < a < math.inf:
-            return matrix_to_quat_wxyz(R)
-        s = math.sqrt(a) * 2
-        q = [(r02 - r20) / s, (r01 + r10) / s, 0.25 * s, (r12 + r21) / s]
-    else:
-        a = 1.0 + r22 - r00 - r11
-        if not 0.0 < a < math.inf:
-            return matrix_to_quat_wxyz(R)
-        s = math.sqrt(a) * 2
-        q = [(r10 - r01) / s, (r02 + r20) / s, (r12 + r21) / s, 0.25 * s]
-    out = np.array(q)
-    out /= math.sqrt(out.dot(out))  # np.linalg.norm of a vector: sqrt of its dot
-    return out if out[0] >= 0 else -out
 
 
 class TwinConfig(Strict):
@@ -647,5 +610,5 @@ class TwinArm:
         return RobotState(
             time=time, q=q, tau_measured=tau, tau_external=tau_ext, events=events,
             q_commanded=self.ctrl_to + self.sensors.zero_offsets,
-            truth=Truth(p, quat_wxyz_of(R), hand),
+            truth=Truth(p, matrix_to_quat_wxyz(R), hand),
         )
