@@ -430,6 +430,15 @@ def test_help_does_not_import_the_compiler() -> None:
     assert "numba" not in found and "llvmlite" not in found
 
 
+def test_help_imports_neither_numpy_nor_pydantic() -> None:
+    # hg --help in 0.36 s on this machine instead of 0.67: the commands import the config
+    # (pydantic) and the status line (numpy) when they run, not when they are listed.
+    found = modules_after(PROBE.format(extra=""))
+    assert "numpy" not in found and "pydantic" not in found, found & {"numpy", "pydantic"}
+    # negative control: the probe sees them once a command's module needs them
+    assert {"numpy", "pydantic"} <= modules_after(PROBE.format(extra="import hgcli.config"))
+
+
 def test_negative_control_the_probe_sees_the_compiler() -> None:
     extra = "from hgcli import compiled; compiled._numba()"
     assert "numba" in modules_after(PROBE.format(extra=extra))

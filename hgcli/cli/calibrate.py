@@ -9,7 +9,6 @@ from typing import TYPE_CHECKING, Any
 
 import typer
 
-from hgcli import status as status_line
 from hgcli.cli import common
 from hgcli.viz import options as rerun_options
 
@@ -116,6 +115,7 @@ def calibrate(
     display, auto is off; --rerun save keeps RUN/rerun.rrd, also of a refused calibration.
     """
     from hgcli import session
+    from hgcli import status as status_line
     from hgcli.calibration.fit import AcceptanceLimits
     from hgcli.calibration.procedure import MotionSettings
     from hgcli.calibration.run import CalibrateRequest, run_calibrate

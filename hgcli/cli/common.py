@@ -8,7 +8,6 @@ from pathlib import Path
 
 import typer
 
-from hgcli.config import guide_config_path, resolve
 from hgcli.errors import ConfigError
 
 ROBOT = typer.Option("sim", "--robot", help="Robot driver plugin (hg plugins lists them).")
@@ -116,6 +115,8 @@ def default_scenario(robot: str, operator: str | None) -> Path | None:
     A name is looked up as ``scenarios/<name>.toml`` along ``HG_CONFIG_PATH``, then
     ``./configs``, then the configs shipped with hgcli (:func:`hgcli.config.resolve`).
     """
+    from hgcli.config import resolve  # pydantic and numpy: not imported for hg --help
+
     if operator is None:
         return resolve("scenarios", "paper") if robot == "sim" else None
     if operator.lower() == "none":
@@ -131,6 +132,8 @@ def default_guide_config(wrench: str) -> Path:
     shipped with hgcli (:func:`hgcli.config.config_search_path`). The wrench source's own file
     wins over a ``guide.toml`` in an earlier folder: its dead-bands are tuned to that source.
     """
+    from hgcli.config import guide_config_path
+
     return guide_config_path(wrench)
 
 

@@ -8,7 +8,6 @@ from pathlib import Path
 
 import typer
 
-from hgcli import status as status_line
 from hgcli.cli import common
 from hgcli.viz import options as rerun_options
 
@@ -95,6 +94,7 @@ def guide(
     deviation off the guided axis.
     """
     from hgcli import session
+    from hgcli import status as status_line
     from hgcli.config import resolve
     from hgcli.errors import ConfigError
     from hgcli.guiding import GuideRequest, run_guide
