@@ -9,7 +9,8 @@ of its speed limit over one command period ``dt`` [s] from the last target sent,
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from math import isfinite
 
 import numpy as np
 from numpy.typing import NDArray
@@ -37,6 +38,10 @@ class TargetGuard:
     q_max: Array
     qdot_max: Array
     margin_deg: float = 0.0
+    #: (dt, [(q_min, q_max, qdot_max * dt), ...]) as Python floats: the pass test of
+    #: :meth:`check` on 7 values is faster in plain Python than in numpy calls.
+    _bounds: list[tuple[float, list[tuple[float, float, float]]]] = field(
+        default_factory=list, init=False, repr=False, compare=False)
 
     @classmethod
     def from_model(cls, model: RobotModel, margin_deg: float = 0.0,
@@ -60,6 +65,36 @@ class TargetGuard:
             dt: the command period [s].
         """
         q = np.asarray(q, dtype=float)
+        if q.ndim == 1 and self._passes(q.tolist(), last, dt):
+            return None
+        return self._reason(q, last, dt)
+
+    def _passes(self, q: list[float], last: Array | None, dt: float) -> bool:
+        """Whether ``q`` passes, in plain float arithmetic (the same IEEE operations as the
+        numpy form of :meth:`_reason`, which says why not)."""
+        cache = self._bounds
+        if not cache or cache[0][0] != dt:
+            steps = (self.qdot_max * dt).tolist()
+            limits = zip(self.q_min.tolist(), self.q_max.tolist(), steps, strict=False)
+            cache[:] = [(dt, list(limits))]
+        bounds = cache[0][1]
+        if len(q) != len(bounds):
+            return False
+        if last is None:
+            for x, (lo, hi, _) in zip(q, bounds, strict=False):
+                if not (lo <= x <= hi and isfinite(x)):
+                    return False
+            return True
+        previous = last.tolist() if isinstance(last, np.ndarray) else list(last)
+        if len(previous) != len(q):
+            return False
+        for x, p, (lo, hi, step) in zip(q, previous, bounds, strict=False):
+            if not (lo <= x <= hi and abs(x - p) <= step and isfinite(x)):
+                return False
+        return True
+
+    def _reason(self, q: Array, last: Array | None, dt: float) -> str | None:
+        """The numpy form of :meth:`check` (the reason, in one line)."""
         if q.shape != (self.n_joints,) or not np.isfinite(q).all():
             return (f"joint command must be {self.n_joints} finite values [rad], "
                     f"got {q.tolist()}")

@@ -127,8 +127,10 @@ class Receiver:
         if timeout_s > 0.0:
             collect_if_due()
         deadline = time.perf_counter() + timeout_s
+        receive = self.transport.receive
         while True:
-            got = self.transport.receive(max(0.0, deadline - time.perf_counter()))
+            # a poll without waiting (drain) asks for 0.0 without reading the clock again
+            got = receive(0.0 if timeout_s <= 0.0 else max(0.0, deadline - time.perf_counter()))
             if got is None:
                 return None
             msg = self.decode(got.data)
@@ -165,9 +167,13 @@ class Receiver:
         others (``got`` included, unless it is the newest), in order, for the caller to
         answer too, so that none goes unanswered.
         """
+        newer = self.poll(0.0)
+        if newer is None and got.reaction.wants_command:  # the common case: nothing queued
+            return got, []
         batch = [got]
-        while (newer := self.poll(0.0)) is not None:
+        while newer is not None:
             batch.append(newer)
+            newer = self.poll(0.0)
         i = max(k for k, r in enumerate(batch) if r.reaction.wants_command)
         self.superseded += sum(r.reaction.wants_command for r in batch) - 1
         return batch[i], batch[:i] + batch[i + 1:]

@@ -37,6 +37,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from .messages import (
+    COMMAND_ID,
     Array,
     ClientCommandMode,
     Command,
@@ -145,6 +146,32 @@ class Reaction:
         return self.due and self.state is SessionState.COMMANDING_ACTIVE and self.refusal is None
 
 
+def _reaction(message: Monitoring, previous: SessionState, state: SessionState, due: bool,
+              stale: bool = False, refusal: str | None = None,
+              rejected: str | None = None) -> Reaction:
+    """``Reaction(message, previous, state, due, stale, refusal, rejected)``, built without the
+    frozen dataclass's ``__init__`` (seven ``object.__setattr__`` calls, some 2 µs a message):
+    the same fields in the instance's ``__dict__``, still read-only through the attributes."""
+    reaction = _new(Reaction)
+    reaction.__dict__.update(message=message, previous=previous, state=state, due=due,
+                             stale=stale, refusal=refusal, rejected=rejected)
+    return reaction
+
+
+def _command(sequence: int, reflected_sequence: int, q: Array | None, has_command_data: bool,
+             io: tuple[tuple[str, float], ...]) -> Command:
+    """``Command(sequence, reflected_sequence, q=q, has_command_data=..., io=io)``, built as
+    :func:`_reaction` is (eight fields: some 2.5 µs a command through ``__init__``)."""
+    cmd = _new(Command)
+    cmd.__dict__.update(sequence=sequence, reflected_sequence=reflected_sequence, q=q, tau=None,
+                        wrench=None, has_command_data=has_command_data,
+                        message_identifier=COMMAND_ID, io=io)
+    return cmd
+
+
+_new = object.__new__
+
+
 class ClientSession:
     """The client side of one FRI connection (any number of overlays).
 
@@ -186,11 +213,15 @@ class ClientSession:
     def receive(self, msg: Monitoring) -> Reaction:
         """Take one decoded monitoring message; says whether and how to answer it."""
         previous = self.state
-        rejected = classify(msg.sequence, self._last_sequence)
+        last = self._last_sequence
+        # classify()'s common case inline: 1 ... WINDOW ahead of the last counter taken
+        if last is None or 0 < (msg.sequence - last) % _U32 <= WINDOW:
+            rejected = None
+        else:
+            rejected = classify(msg.sequence, last)
         if rejected is not None and not self._resynchronise(msg, rejected):
             setattr(self, rejected, getattr(self, rejected) + 1)
-            return Reaction(msg, previous, previous, due=False, stale=True, refusal=self.refusal,
-                            rejected=rejected)
+            return _reaction(msg, previous, previous, False, True, self.refusal, rejected)
         self._run = None
         self._last_sequence = msg.sequence
         self.received += 1
@@ -208,7 +239,7 @@ class ClientSession:
         self._count += 1
         if state is SessionState.IDLE:
             due = False
-        return Reaction(msg, previous, state, due=due, refusal=self.refusal)
+        return _reaction(msg, previous, state, due, False, self.refusal)
 
     def _resynchronise(self, msg: Monitoring, rejected: str) -> bool:
         """Whether a rejected message completes a run of :data:`RESYNC_RUN` consecutive
@@ -257,8 +288,7 @@ class ClientSession:
         else:
             target = msg.q_commanded  # 1.x echo in the monitoring states; None in 2.x
         outputs = io if reaction.wants_command else ()
-        cmd = Command(sequence=self.sequence, reflected_sequence=msg.sequence, q=target,
-                      has_command_data=target is not None, io=outputs)
+        cmd = _command(self.sequence, msg.sequence, target, target is not None, outputs)
         self.sequence = (self.sequence + 1) % _U32
         self.answered += 1
         return cmd

@@ -20,6 +20,7 @@ from .messages import Monitoring
 __all__ = ["StateReader"]
 
 _U32 = 1 << 32
+_F64 = np.dtype(np.float64)
 
 
 class StateReader:
@@ -58,9 +59,22 @@ class StateReader:
         return self._state_at(msg, t)
 
     def _state_at(self, msg: Monitoring, t: float) -> RobotState:
+        q, tau_m, tau_e = msg.q_measured, msg.tau_measured, msg.tau_external
+        if q is None or tau_m is None or tau_e is None:
+            zeros = np.zeros(self.n_joints)
+            q = zeros if q is None else q.copy()
+            tau_m = zeros if tau_m is None else tau_m
+            tau_e = zeros if tau_e is None else tau_e
+        else:
+            q = q.copy()
         sign = self.torque_sign
-        zeros = np.zeros(self.n_joints)
-        q_ipo = msg.ipo.q_ipo if msg.ipo is not None else None
+        if sign == 1.0 and tau_m.dtype is _F64 and tau_e.dtype is _F64:
+            # a copy: the same float64 values as 1.0 * tau, without the multiplication
+            tau_m, tau_e = tau_m.copy(), tau_e.copy()
+        else:
+            tau_m, tau_e = sign * tau_m, sign * tau_e
+        ipo = msg.ipo
+        q_ipo = ipo.q_ipo if ipo is not None else None
         events: tuple[str, ...] = ()
         if self.record_input is not None:
             value = dict(msg.io).get(self.record_input)
@@ -70,9 +84,9 @@ class StateReader:
                 self._button = value
         return RobotState(
             time=t,
-            q=msg.q_measured.copy() if msg.q_measured is not None else zeros,
-            tau_measured=sign * (msg.tau_measured if msg.tau_measured is not None else zeros),
-            tau_external=sign * (msg.tau_external if msg.tau_external is not None else zeros),
+            q=q,
+            tau_measured=tau_m,
+            tau_external=tau_e,
             q_commanded=None if q_ipo is None else q_ipo.copy(),
             events=events,
         )
