@@ -88,7 +88,10 @@ class StiffnessResult:
 
     @property
     def servo_stiffness(self) -> Array:
-        """Eq. (S3): each joint's position servo from its own step [N·m/rad] (inf: none)."""
+        """Eq. (S3): each joint's position servo from its own step [N·m/rad] (inf: no give,
+        or steps made without their commands)."""
+        if any(s.d_command is None for s in self.steps):
+            return np.full(len(self.steps), np.inf)
         own = [(s.d_command[i], s.d_theta[i], s.d_tau[i]) for i, s in enumerate(self.steps)]
         d_command, d_theta, d_tau = np.array(own, dtype=float).T
         return model.servo_stiffness(d_command, d_theta, d_tau)
