@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from hg_iiwa.codec import Framing, encode_command
 from hg_iiwa.guard import TargetGuard
+from hg_iiwa.latency import LatencyHistogram
 from hg_iiwa.messages import Command, Monitoring, Quality, SessionState
 from hg_iiwa.session import Reaction, _command, _reaction
 from hg_iiwa.state import StateReader
@@ -163,3 +164,24 @@ def test_state_torques_are_the_old_ones(q, tau, ext, sign: int) -> None:
     flipped = _old_torques(-float(sign), msg)
     if any(np.any(np.abs(a) > 0) for a in old[1:]):
         assert not all(_equal(a, b) for a, b in zip(new, flipped, strict=True))
+
+
+def _old_add(h: LatencyHistogram, bins: np.ndarray, seconds: float) -> None:
+    """LatencyHistogram.add as it was, on a numpy array of its own."""
+    i = int(seconds / h.resolution_s) if seconds > 0.0 else 0
+    bins[i if i < h._last else h._last] += 1
+
+
+@given(durations=st.lists(st.one_of(st.floats(-1e-3, 0.2), st.sampled_from([0.0, 1e-6, 0.1])),
+                          max_size=50))
+def test_latency_counts_are_the_numpy_increments(durations: list[float]) -> None:
+    h = LatencyHistogram()
+    bins = np.zeros_like(h._bins)
+    for d in durations:
+        h.add(d)
+        _old_add(h, bins, d)
+    assert np.array_equal(h._bins, bins) and h.count == len(durations)
+    assert h.count_above(50e-6) == int(bins[min(int(50e-6 / 1e-6) + 1, h._last):].sum())
+    # negative control: one more count is told apart
+    h.add(durations[0] if durations else 1e-6)
+    assert not np.array_equal(h._bins, bins)

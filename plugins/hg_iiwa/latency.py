@@ -23,12 +23,15 @@ class LatencyHistogram:
         self.resolution_s = resolution_s
         self._bins = np.zeros(int(round(limit_s / resolution_s)) + 1, dtype=np.int64)
         self._last = len(self._bins) - 1
+        # the same counters through a memoryview: an increment per answer costs a third of
+        # numpy's scalar indexing (two per answer in the driver)
+        self._view = memoryview(self._bins)
         self.count = 0
         self.max_s = 0.0
 
     def add(self, seconds: float) -> None:
         i = int(seconds / self.resolution_s) if seconds > 0.0 else 0
-        self._bins[i if i < self._last else self._last] += 1
+        self._view[i if i < self._last else self._last] += 1
         self.count += 1
         if seconds > self.max_s:
             self.max_s = seconds
