@@ -407,14 +407,7 @@ def snapshot(
     n = J_flange.shape[1]
     K = np.empty(fused.K_J + 6 * n)
     kernels().snapshot_kernel(T_base_flange, J_flange, T_flange_tcp, T_flange_sensor, K)
-    return KinematicsSnapshot(
-        q=q,
-        p_base_tcp=K[fused.K_PTCP : fused.K_PTCP + 3],
-        R_base_tcp=K[fused.K_RTCP : fused.K_RTCP + 9].reshape(3, 3),
-        p_base_sensor=K[fused.K_PS : fused.K_PS + 3],
-        R_base_sensor=K[fused.K_RS : fused.K_RS + 9].reshape(3, 3),
-        J_base_tcp=K[fused.K_J :].reshape(6, n),
-    )
+    return _snapshot_of(q, K, n)
 
 
 def _snapshot_of(q: np.ndarray, K: np.ndarray, n: int) -> KinematicsSnapshot:
