@@ -410,18 +410,30 @@ def snapshot(
     return _snapshot_of(q, K, n)
 
 
+#: The snapshot's fields in a buffer of layout ``fused.K_*``, sliced once (the offsets'
+#: arithmetic was a third of the snapshot's building time).
+_K_SLICES = (
+    slice(fused.K_PTCP, fused.K_PTCP + 3),
+    slice(fused.K_RTCP, fused.K_RTCP + 9),
+    slice(fused.K_PS, fused.K_PS + 3),
+    slice(fused.K_RS, fused.K_RS + 9),
+    slice(fused.K_J, None),
+)
+
+
 def _snapshot_of(q: np.ndarray, K: np.ndarray, n: int) -> KinematicsSnapshot:
     """The :class:`KinematicsSnapshot` whose arrays are views of ``K`` (layout ``fused.K_*``),
     built without the frozen dataclass's ``__init__`` (one ``object.__setattr__`` a field:
     a microsecond a tick); the same fields, the same object."""
-    s = object.__new__(KinematicsSnapshot)
+    p_tcp, R_tcp, p_s, R_s, J_tcp = _K_SLICES
+    s = _object_new(KinematicsSnapshot)
     s.__dict__.update(
         q=q,
-        p_base_tcp=K[fused.K_PTCP : fused.K_PTCP + 3],
-        R_base_tcp=K[fused.K_RTCP : fused.K_RTCP + 9].reshape(3, 3),
-        p_base_sensor=K[fused.K_PS : fused.K_PS + 3],
-        R_base_sensor=K[fused.K_RS : fused.K_RS + 9].reshape(3, 3),
-        J_base_tcp=K[fused.K_J :].reshape(6, n),
+        p_base_tcp=K[p_tcp],
+        R_base_tcp=K[R_tcp].reshape(3, 3),
+        p_base_sensor=K[p_s],
+        R_base_sensor=K[R_s].reshape(3, 3),
+        J_base_tcp=K[J_tcp].reshape(6, n),
     )
     return s
 
@@ -449,34 +461,15 @@ class MeasuredKinematics:
         self._unread = np.empty(0)
         self.last: KinematicsSnapshot | None = None
         self.last_packed = self._scratch
-        self._slices = (
-            slice(fused.K_PTCP, fused.K_PTCP + 3),
-            slice(fused.K_RTCP, fused.K_RTCP + 9),
-            slice(fused.K_PS, fused.K_PS + 3),
-            slice(fused.K_RS, fused.K_RS + 9),
-            slice(fused.K_J, None),
-        )
 
     def __call__(self, q: np.ndarray) -> KinematicsSnapshot:
-        """The snapshot at joint positions ``q`` [rad] (its arrays are new: a tick keeps it).
-
-        Built as :func:`_snapshot_of` builds it, with the slices made once (the offsets'
-        arithmetic was a third of that function's time)."""
+        """The snapshot at joint positions ``q`` [rad] (its arrays are new: a tick keeps it)."""
         q = np.array(q, dtype=float)
         T, J = self._flange(q)
         K = np.empty(self._size)
         u = self._unread
         self._kernel(fused.TICK_MEASURED, u, u, u, K, T, J, self._T_tcp, self._T_sensor, u)
-        s = _object_new(KinematicsSnapshot)
-        p_tcp, R_tcp, p_s, R_s, J_tcp = self._slices
-        s.__dict__.update(
-            q=q,
-            p_base_tcp=K[p_tcp],
-            R_base_tcp=K[R_tcp].reshape(3, 3),
-            p_base_sensor=K[p_s],
-            R_base_sensor=K[R_s].reshape(3, 3),
-            J_base_tcp=K[J_tcp].reshape(6, self.n),
-        )
+        s = _snapshot_of(q, K, self.n)
         self.last, self.last_packed = s, K
         return s
 
