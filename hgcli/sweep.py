@@ -29,6 +29,7 @@ from pydantic import Field, field_validator, model_validator
 
 from hgcli import registry
 from hgcli.config import (
+    MAX_SERVO_STIFFNESS,
     GuideConfig,
     Strict,
     guide_config_path,
@@ -43,6 +44,22 @@ log = logging.getLogger(__name__)
 
 FORMAT_VERSION = 1
 AS_CONFIGURED = "as configured"
+
+
+class IdentifyStiffness(Strict):
+    """A parameter set's ``identify_stiffness`` table: identify before each run, as
+    `hg calibrate --joint-stiffness` does, and guide with what was identified."""
+
+    robot_options: dict[str, Any] = Field(
+        default_factory=dict,
+        description="the robot options that clamp the tool, merged over the set's "
+        "robot_options, e.g. { twin = { fixture = true } } on the simulator",
+    )
+    servo_stiffness: bool = Field(
+        False,
+        description="guide with the position servos' give identified too (hold.servo_stiffness, "
+        "which hg calibrate --joint-stiffness writes); false: the joints' stiffness only",
+    )
 
 
 class ParameterSet(Strict):
@@ -61,12 +78,10 @@ class ParameterSet(Strict):
         description="guide-config overrides, merged table by table over the wrench source's "
         "guide config (configs/guide-<wrench>.toml or configs/guide.toml)",
     )
-    identify_stiffness: dict[str, Any] | None = Field(
+    identify_stiffness: IdentifyStiffness | None = Field(
         None,
         description="before each run, identify the joints' stiffness with the tool in a fixture "
-        "on the same seed (hg calibrate --joint-stiffness) and guide with it; the table gives "
-        "the robot options that clamp the tool, merged over robot_options, e.g. "
-        "{ robot_options = { twin = { fixture = true } } } on the simulator",
+        "on the same seed (hg calibrate --joint-stiffness) and guide with it",
     )
 
 
@@ -264,7 +279,9 @@ def load_sweep(path: Path | str, out: Path, duration: float | None = None) -> Sw
                             duration=duration if duration is not None else spec.duration,
                             out=str(folder / f"seed-{seed}"),
                             tool_check=spec.tool_check,
-                            identify_stiffness=pset.identify_stiffness,
+                            identify_stiffness=None
+                            if pset.identify_stiffness is None
+                            else pset.identify_stiffness.model_dump(),
                         )
                     )
     return Sweep(spec, path, tuple(runs))
@@ -316,8 +333,8 @@ def run_one(spec: RunSpec) -> RunRow:
         source = f"parameter set {spec.parameter_set!r}: guide"
         overrides = spec.guide
         if spec.identify_stiffness is not None:
-            stiffness = _identified_stiffness(spec, guide_config(spec.wrench, overrides, source))
-            overrides = merge_tables(overrides, {"hold": {"joint_stiffness": stiffness}})
+            hold = _identified_stiffness(spec, guide_config(spec.wrench, overrides, source))
+            overrides = merge_tables(overrides, {"hold": hold})
         req = GuideRequest(
             robot=spec.robot,
             wrench=spec.wrench,
@@ -341,9 +358,10 @@ def run_one(spec: RunSpec) -> RunRow:
     return _row(spec, bool(summary["ok"]), str(summary["reason"]), summary)
 
 
-def _identified_stiffness(spec: RunSpec, guide: GuideConfig) -> list[float]:
-    """The joints' stiffness identified on this run's robot and seed with the tool clamped
-    (:mod:`hgcli.calibration.stiffness`), written to ``joint-stiffness.json`` in the run folder."""
+def _identified_stiffness(spec: RunSpec, guide: GuideConfig) -> dict[str, list[float]]:
+    """The ``[hold]`` overrides identified on this run's robot and seed with the tool clamped
+    (:mod:`hgcli.calibration.stiffness`): ``joint_stiffness``, and ``servo_stiffness`` where the
+    set asks for it; written to ``joint-stiffness.json`` in the run folder."""
     from hgcli import session
     from hgcli.calibration import stiffness
 
@@ -352,12 +370,15 @@ def _identified_stiffness(spec: RunSpec, guide: GuideConfig) -> list[float]:
         spec.robot, spec.wrench, session.load_tool(spec.tool), guide, clamp,
         spec.wrench_options, spec.seed,
     )
-    values = [round(float(k), 1) for k in result.fit.stiffness]
-    (Path(spec.out) / "joint-stiffness.json").write_text(
-        json.dumps({"joint_stiffness": values,
-                    "std": [round(float(k), 1) for k in result.fit.stiffness_std]}) + "\n",
-        encoding="utf-8")
-    return values
+    hold = {"joint_stiffness": [round(float(k), 1) for k in result.fit.stiffness]}
+    if spec.identify_stiffness.get("servo_stiffness", False):
+        hold["servo_stiffness"] = [
+            round(float(min(k, MAX_SERVO_STIFFNESS)), 1) for k in result.servo_stiffness
+        ]
+    written = {**hold, "std": [round(float(k), 1) for k in result.fit.stiffness_std]}
+    (Path(spec.out) / "joint-stiffness.json").write_text(json.dumps(written) + "\n",
+                                                         encoding="utf-8")
+    return hold
 
 
 def _write_error(out: Path, text: str) -> None:

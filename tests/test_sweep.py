@@ -15,7 +15,7 @@ from truth_mock import SAG, TruthRobot, push_script
 from hgcli import guiding, session
 from hgcli.cli.main import main
 from hgcli.config import merge_tables
-from hgcli.errors import ConfigError
+from hgcli.errors import ConfigError, HgError
 from hgcli.evaluate import sweep_tables
 from hgcli.sweep import (
     AS_CONFIGURED,
@@ -295,3 +295,43 @@ def test_a_run_that_kills_its_worker_is_a_row(tmp_path: Path, monkeypatch) -> No
     assert not crashed.ok and crashed.seed == 1
     assert crashed.ended == "crash: the worker process died (twice)"
     assert "crash: the worker process died" in (tmp_path / "out" / "sweep.md").read_text()
+
+
+def test_identify_stiffness_passes_what_was_identified_to_the_guide(
+    tmp_path: Path, monkeypatch  # noqa: ANN001
+) -> None:
+    """The identified joints' stiffness, and the servos' give where the set asks for it, reach
+    the run's guide config and its joint-stiffness.json; an unknown key of the table is an error
+    before any run."""
+    from types import SimpleNamespace
+
+    from hgcli.calibration import stiffness
+
+    joints, servos = np.arange(1.0, 8.0) * 1e4, np.array([4e4, 5e4, 2e4, 2e4, 1e3, 1e3, np.inf])
+    result = SimpleNamespace(fit=SimpleNamespace(stiffness=joints, stiffness_std=joints * 0.01),
+                             servo_stiffness=servos)
+    monkeypatch.setattr(stiffness, "identify_on", lambda *args: result)
+    seen = []
+
+    def fake_run_guide(req):  # noqa: ANN001, ANN202
+        seen.append(req.guide.hold)
+        raise HgError("stop here")
+
+    monkeypatch.setattr(guiding, "run_guide", fake_run_guide)
+    for servo in (True, False):
+        out = tmp_path / f"servo-{servo}"
+        run_one(_spec(tmp_path, out=str(out),
+                      identify_stiffness={"robot_options": {}, "servo_stiffness": servo}))
+        written = json.loads((out / "joint-stiffness.json").read_text())
+        assert written["joint_stiffness"] == list(joints)
+        assert list(seen[-1].joint_stiffness) == list(joints)
+        if servo:  # no give (inf) is written as the config's largest value
+            assert written["servo_stiffness"][-1] == 1e9
+            assert list(seen[-1].servo_stiffness) == written["servo_stiffness"]
+        else:
+            assert "servo_stiffness" not in written and seen[-1].servo_stiffness is None
+
+    text = 'format_version = 1\nwrench = ["ft"]\nscenarios = ["paper"]\n[[parameter_sets]]\n'
+    with pytest.raises(ConfigError, match="servo_stifness"):
+        load_sweep(_write(tmp_path / "f.toml", text + 'name = "a"\nidentify_stiffness = '
+                          '{ servo_stifness = true }\n'), tmp_path)
