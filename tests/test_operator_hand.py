@@ -21,7 +21,11 @@ from hg_sim.operator import Operator, Scenario
 from hgcli.api import ConfigError, exp_so3, load_config, validate
 
 ROOT = Path(__file__).resolve().parent.parent
-SCENARIOS = sorted((ROOT / "configs" / "scenarios").glob("*.toml"))
+#: The shipped scenarios that leave the hand at its default (the ideal operator); the others
+#: (a ``[hand]`` table: paper-grip-3cm) are the realistic hand by design.
+SCENARIOS = sorted(
+    p for p in (ROOT / "configs" / "scenarios").glob("*.toml") if "\n[hand]" not in p.read_text()
+)
 REFERENCE_COMMIT = "7b2b7bfa81f8e38d0b7713cf0de51b90a4df9865"
 """The last version of operator.py before the hand model: an ideal force source at the grip."""
 
