@@ -211,6 +211,11 @@ MIN_SERVO_STIFFNESS = 50.0
 is about 500)."""
 MAX_SERVO_STIFFNESS = 1.0e9
 """[N·m/rad] the stiffest: a servo without static error (integral action) is written so."""
+MAX_SERVO_COULOMB_LAG = 0.01
+"""[rad] the largest Coulomb lag of a servo a guide config accepts (0.57 deg: 5 N·m of
+friction on the softest servo; the iiwa's wrist is about 0.002)."""
+MAX_SERVO_VELOCITY_LAG = 0.2
+"""[s] the largest velocity lag (a 1.6 Hz servo, critically damped)."""
 
 
 class HoldConfig(Strict):
@@ -233,6 +238,24 @@ class HoldConfig(Strict):
         "series with joint_stiffness in the deflection feed-forward; none: a servo without "
         f"static error (integral action); between {MIN_SERVO_STIFFNESS:g} and "
         f"{MAX_SERVO_STIFFNESS:g} (the latter: no error)",
+    )
+    servo_lag_coulomb: float | list[float] | None = Field(
+        None,
+        description="[rad] how far each joint's position servo stays behind a moving command "
+        "by the gears' friction (one for all, or one per joint; hg calibrate --servo-lag "
+        "identifies it): fed forward, eq. (S4); none: no servo-lag feed-forward; between 0 "
+        f"and {MAX_SERVO_COULOMB_LAG:g}",
+    )
+    servo_lag_velocity: float | list[float] | None = Field(
+        None,
+        description="[s] how far it stays behind per unit joint speed (servo damping and "
+        "viscous friction); with servo_lag_coulomb; between 0 and "
+        f"{MAX_SERVO_VELOCITY_LAG:g}",
+    )
+    servo_lag_smoothing: float = Field(
+        0.02, gt=0.0, le=1.0,
+        description="[rad/s] the joint speed over which the Coulomb lag turns sign, "
+        "tanh(qdot / smoothing)",
     )
     link_estimate: bool = Field(
         True,
@@ -273,6 +296,34 @@ class HoldConfig(Strict):
                 "(omit it, or write the largest, for a servo with integral action)"
             )
         return value
+
+    @field_validator("servo_lag_coulomb", "servo_lag_velocity")
+    @classmethod
+    def _servo_lag(
+        cls, value: float | list[float] | None, info: ValidationInfo
+    ) -> float | list[float] | None:
+        if value is None:
+            return value
+        values = value if isinstance(value, list) else [value]
+        top = MAX_SERVO_COULOMB_LAG if info.field_name == "servo_lag_coulomb" else (
+            MAX_SERVO_VELOCITY_LAG)
+        unit = "rad" if info.field_name == "servo_lag_coulomb" else "s"
+        if not values:
+            raise ValueError("one value, or one per joint")
+        if not (min(values) >= 0.0 and max(values) <= top):
+            raise ValueError(f"must be between 0 and {top:g} {unit}")
+        return value
+
+    @model_validator(mode="after")
+    def _servo_lag_pair(self) -> HoldConfig:
+        if (self.servo_lag_coulomb is None) != (self.servo_lag_velocity is None):
+            given = "servo_lag_coulomb" if self.servo_lag_velocity is None else (
+                "servo_lag_velocity")
+            raise ValueError(
+                f"{given} without its pair: give servo_lag_coulomb and servo_lag_velocity "
+                "together (hg calibrate --servo-lag writes both)"
+            )
+        return self
 
     feedforward_cutoff_hz: float = Field(
         2.0, gt=0.0, le=50.0, description="low-pass while guided [Hz]"

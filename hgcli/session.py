@@ -96,6 +96,7 @@ def control_params(
             if cfg.hold.deflection_feedforward
             else None
         ),
+        servo_lag=servo_lag(cfg, limits),
         engine=cfg.engine,
     )
     if params.engine == "compiled":
@@ -153,6 +154,24 @@ def feedforward_stiffness(cfg: GuideConfig, limits: JointLimits) -> np.ndarray:
         return k
     servo = _per_joint(cfg.hold.servo_stiffness, k.size, "hold.servo_stiffness")
     return 1.0 / (1.0 / k + 1.0 / servo)
+
+
+def servo_lag(cfg: GuideConfig, limits: JointLimits) -> controller.ServoLagParams | None:
+    """The servo-lag feed-forward's parameters, eq. (S4), per joint; None where the config
+    gives none.
+
+    Raises:
+        ConfigError: a list of the wrong length.
+    """
+    hold = cfg.hold
+    if hold.servo_lag_coulomb is None or hold.servo_lag_velocity is None:
+        return None
+    n = limits.q_min.size
+    return controller.ServoLagParams(
+        coulomb=_per_joint(hold.servo_lag_coulomb, n, "hold.servo_lag_coulomb"),
+        velocity=_per_joint(hold.servo_lag_velocity, n, "hold.servo_lag_velocity"),
+        smoothing=hold.servo_lag_smoothing,
+    )
 
 
 def joint_estimate(

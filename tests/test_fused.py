@@ -33,6 +33,7 @@ from hgcli.core.control_params import (
     HoldParams,
     IkParams,
     Mode,
+    ServoLagParams,
 )
 from hgcli.core.groups import Rotation
 from hgcli.core.spatial import Wrench, exp_so3, log_so3
@@ -160,6 +161,12 @@ def params_strategy(draw, base):
             [None, FeedforwardParams(np.full(n, 1e4)), FeedforwardParams(np.full(n, 300.0))]
         )
     )
+    servo_lag = draw(
+        st.sampled_from(
+            [None, ServoLagParams(np.linspace(2e-5, 2e-3, n), np.full(n, 0.016)),
+             ServoLagParams(np.full(n, 1e-3), np.zeros(n), smoothing=0.002)]
+        )
+    )
     tool = replace(
         base.tool,
         force_bias=draw(vec(3, 2.0)),
@@ -175,6 +182,7 @@ def params_strategy(draw, base):
         hold=hold,
         ik=ik,
         feedforward=feedforward,
+        servo_lag=servo_lag,
     )
 
 
@@ -355,6 +363,7 @@ def test_compiled_snapshot_is_the_kinematics(kinematics) -> None:
         lambda p: replace(p, groups=replace(p.groups, mode=Mode.FREE)),
         lambda p: replace(p, feedforward=None),
         lambda p: replace(p, ik=replace(p.ik, qdot_max=p.ik.qdot_max * 1e-6)),
+        lambda p: replace(p, servo_lag=ServoLagParams(np.full(7, 1e-3), np.full(7, 0.016))),
     ],
 )
 def test_negative_control_a_divergence_is_caught(kinematics, base, change) -> None:

@@ -159,6 +159,25 @@ class FeedforwardParams:
 
 
 @dataclass(frozen=True)
+class ServoLagParams:
+    """Stage 7, the position servo's lag fed forward, eq. (S4).
+
+    Attributes:
+        coulomb: [rad] per joint, how far the motor stays behind a moving command by the
+            gears' Coulomb friction (friction torque / servo stiffness).
+        velocity: [s] per joint, how far it stays behind per unit speed (the servo's damping
+            and the gears' viscous friction over its stiffness).
+        smoothing: [rad/s] the joint speed over which the Coulomb term turns from one sign to
+            the other (tanh(qdot / smoothing)): the hold loop's corrections at rest stay far
+            below it, so the term does not flip with them.
+    """
+
+    coulomb: Array
+    velocity: Array
+    smoothing: float = 0.02  # [rad/s]
+
+
+@dataclass(frozen=True)
 class ControlParams:
     """Everything the control law needs besides its inputs, stage by stage.
 
@@ -171,6 +190,7 @@ class ControlParams:
         groups: stage 3.
         hold: stage 5.
         feedforward: stage 7; ``None``: no deflection feed-forward.
+        servo_lag: stage 7; ``None``: no servo-lag feed-forward.
         engine: what computes the tick, not what it computes: ``numpy`` (the functions of
             ``controller``, the specification) or ``compiled`` (the same law fused and
             compiled, ``hgcli.core.fused`` and ``hgcli.compiled``).
@@ -184,4 +204,5 @@ class ControlParams:
     groups: GroupParams = field(default_factory=GroupParams)
     hold: HoldParams = field(default_factory=HoldParams)
     feedforward: FeedforwardParams | None = None
+    servo_lag: ServoLagParams | None = None
     engine: Literal["numpy", "compiled"] = "numpy"

@@ -13,16 +13,18 @@ The stages, each a pure function of its own module:
 6. eq. (21) with singularity-adaptive damping, joint speed limits and joint-range margins
    (``ik``), integrated to the joint position command;
 7. optionally, the elastic deflection that the measured wrench causes, K^-1 J^T w, added to the
-   command (feed-forward of the joint elasticity).
+   command (feed-forward of the joint elasticity), and the position servo's lag behind a moving
+   command, eq. (S4) (:func:`servo_lag`).
 
 The TCP speed caps bound the twist after the hold correction too, and the step of the command
 that is sent, feed-forward included, is scaled into the joint speed limits and the TCP caps
 (:func:`cap_twist`, :func:`command_scale`): no parameter makes the robot move faster.
 
 Stages 3-7 are the functions :func:`lock_axes` and :func:`select_motion`,
-:func:`admittance_twist`, :func:`hold_twist`, :func:`joint_motion` and :func:`feedforward`; each
-reads only its own part of :class:`ControlParams` (``groups``, ``admittance``, ``hold``, ``ik``,
-``feedforward``; see :mod:`hgcli.core.control_params`). :func:`step` chains them.
+:func:`admittance_twist`, :func:`hold_twist`, :func:`joint_motion`, :func:`feedforward` and
+:func:`servo_lag`; each reads only its own part of :class:`ControlParams` (``groups``,
+``admittance``, ``hold``, ``ik``, ``feedforward``, ``servo_lag``; see
+:mod:`hgcli.core.control_params`). :func:`step` chains them.
 """
 
 from __future__ import annotations
@@ -44,6 +46,7 @@ from hgcli.core.control_params import (
     HoldParams,
     IkParams,
     Mode,
+    ServoLagParams,
 )
 from hgcli.core.snapshot import KinematicsSnapshot
 from hgcli.core.spatial import Twist, Wrench, exp_so3, log_so3, norm, shift_moment
@@ -60,6 +63,7 @@ __all__ = [
     "IkParams",
     "JointMotion",
     "Mode",
+    "ServoLagParams",
     "StepResult",
     "admittance_twist",
     "cap_twist",
@@ -71,6 +75,7 @@ __all__ = [
     "joint_motion",
     "lock_axes",
     "select_motion",
+    "servo_lag",
     "step",
 ]
 
@@ -459,6 +464,24 @@ def feedforward(
     return ff, deflection(kin, ff, params.joint_stiffness)
 
 
+def servo_lag(qdot: Array, params: ServoLagParams) -> Array:
+    """Stage 7, eq. (S4): how far [rad] each joint's position servo stays behind a command
+    moving at ``qdot`` [rad/s], added to the command so that the motor is where it is meant to
+    be: dq = c tanh(qdot / v_s) + d qdot.
+
+    A P(D) servo holds its error e where its torque K_servo e meets the load. Moving, the load
+    grows by the gears' Coulomb friction F_c sign(qdot) and by the viscous terms (the servo's
+    own damping on the motor speed, the gears' viscous friction) b qdot: e = c sign(qdot) +
+    d qdot with c = F_c / K_servo and d = b / K_servo. The torque sensor sits on the link side
+    of the gears and never sees the friction, so neither the link-side estimate nor the
+    deflection feed-forward corrects it; the hold loop does, at its own bandwidth, after the
+    tool has turned (a wrist servo of 535 N·m/rad and 1 N·m of friction: 0.1 deg). The sign is
+    smoothed over ``params.smoothing``, so that a joint that reverses, or stands still under
+    the hold loop's small corrections, is not kicked by the full step.
+    """
+    return params.coulomb * np.tanh(qdot / params.smoothing) + params.velocity * qdot
+
+
 def step(
     state: ControlState,
     wrench_in_sensor: Wrench,
@@ -519,7 +542,7 @@ def step(
     p_ref = state.p_ref + v * scale * dt
     R_ref = exp_so3(w * scale * dt) @ state.R_ref
 
-    # 7: elastic deflection feed-forward.
+    # 7: elastic deflection and servo lag feed-forward.
     q_command = q_cmd
     ff = state.ff_wrench
     translating, rotating = bool(v.any()), bool(w.any())
@@ -527,6 +550,8 @@ def step(
         w_now = _unbiased(wrench_in_sensor, params.tool)
         ff, deflected = feedforward(ff, w_now, kin, translating or rotating, params.feedforward, dt)
         q_command = q_cmd - deflected
+    if params.servo_lag is not None:
+        q_command = q_command + servo_lag(motion.qdot, params.servo_lag)
     if state.q_sent is not None:  # the command sent moves within the joint and TCP limits
         dq = q_command - state.q_sent
         q_command = state.q_sent + dq * command_scale(

@@ -70,7 +70,9 @@ P_FF = 55  # 1: deflection feed-forward on
 P_FFCUT = 56
 P_FFREST = 57
 P_FBCMD = 58  # 1: the hold feedback is the command's pose (step_flange_kernel)
-P_JOINTS = 59  # then q_min, q_max, qdot_max, joint_stiffness: n each
+P_LAG = 59  # 1: servo-lag feed-forward on, eq. (S4)
+P_LAGV = 60  # its smoothing speed [rad/s]
+P_JOINTS = 61  # then q_min, q_max, qdot_max, joint_stiffness, lag coulomb, lag velocity: n each
 
 # -- state layout: S[...] (ControlState), n-sized blocks after the fixed part ---------------
 S_PREF = 0  # 3
@@ -129,7 +131,7 @@ __all__ = [
 
 
 def params_size(n: int) -> int:
-    return P_JOINTS + 4 * n
+    return P_JOINTS + 6 * n
 
 
 def state_size(n: int) -> int:
@@ -199,6 +201,11 @@ def pack_params(params: ControlParams, feedback_commanded: bool = False) -> Arra
         P[P_FFCUT] = params.feedforward.cutoff_hz
         P[P_FFREST] = params.feedforward.rest_cutoff_hz
         P[j + 3 * n : j + 4 * n] = params.feedforward.joint_stiffness
+    if params.servo_lag is not None:
+        P[P_LAG] = 1.0
+        P[P_LAGV] = params.servo_lag.smoothing
+        P[j + 4 * n : j + 5 * n] = params.servo_lag.coulomb
+        P[j + 5 * n : j + 6 * n] = params.servo_lag.velocity
     P[P_FBCMD] = 1.0 if feedback_commanded else 0.0
     return P
 
@@ -965,6 +972,11 @@ def step_kernel(
             for r in range(6):
                 acc += J_m[r, i] * wrench[r]
             q_out[i] = q_cmd[i] - acc / P[j + 3 * n + i]
+    if P[P_LAG] != 0.0:  # controller.servo_lag, eq. (S4)
+        for i in range(n):
+            q_out[i] = q_out[i] + (
+                P[j + 4 * n + i] * math.tanh(qdot[i] / P[P_LAGV]) + P[j + 5 * n + i] * qdot[i]
+            )
     if S[S_HASSENT] != 0.0:
         q_sent = S[S_FIXED + 2 * n : S_FIXED + 3 * n]
         dq = np.empty(n)

@@ -1,0 +1,113 @@
+"""Eq. (S4): the position servo's lag fed forward (``controller.servo_lag``), its config, and
+its place in the step: by hand, its invariants, and no start-up jump."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from hgcli import session
+from hgcli.config import GuideConfig, validate
+from hgcli.core import controller
+from hgcli.core.control_params import ServoLagParams
+from hgcli.errors import ConfigError
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_the_servo_lag_by_hand() -> None:
+    p = ServoLagParams(np.array([1e-3, 2e-3]), np.array([0.016, 0.0]), smoothing=0.02)
+    dq = controller.servo_lag(np.array([0.02, -0.1]), p)
+    # 1e-3 tanh(1) + 0.016 * 0.02; 2e-3 tanh(-5) + 0
+    assert dq == pytest.approx([1e-3 * 0.7615941559557649 + 3.2e-4,
+                                2e-3 * -0.9999092042625951], rel=1e-12)  # fmt: skip
+
+
+lags = st.lists(st.floats(0.0, 0.01), min_size=7, max_size=7).map(np.array)
+speeds = st.lists(st.floats(-2.0, 2.0), min_size=7, max_size=7).map(np.array)
+
+
+@settings(max_examples=200, deadline=None)
+@given(c=lags, d=st.lists(st.floats(0.0, 0.2), min_size=7, max_size=7).map(np.array),
+       qdot=speeds, vs=st.floats(1e-3, 1.0))  # fmt: skip
+def test_the_servo_lag_is_odd_bounded_and_zero_at_rest(c, d, qdot, vs) -> None:
+    p = ServoLagParams(c, d, smoothing=vs)
+    dq = controller.servo_lag(qdot, p)
+    assert np.array_equal(controller.servo_lag(-qdot, p), -dq)  # the same lag either way
+    assert np.all(np.abs(dq) <= c + d * np.abs(qdot) + 1e-15)  # never more than the model's
+    assert np.all(dq * qdot >= 0.0)  # ahead of the motion, never behind it
+    assert not controller.servo_lag(np.zeros(7), p).any()  # at rest: nothing
+
+
+def _guide(**hold: object) -> GuideConfig:
+    from hgcli.config import read_toml
+
+    data = read_toml(ROOT / "configs" / "guide.toml")
+    data["hold"].update(hold)
+    return validate(GuideConfig, data, "test")
+
+
+def test_the_config_gives_both_lags_per_joint_or_none(base_limits) -> None:  # noqa: ANN001
+    assert session.servo_lag(_guide(), base_limits) is None  # as shipped: off
+    p = session.servo_lag(_guide(servo_lag_coulomb=[1e-4] * 6 + [2e-3],
+                                 servo_lag_velocity=0.016), base_limits)  # fmt: skip
+    assert p.coulomb[-1] == 2e-3 and np.all(p.velocity == 0.016) and p.smoothing == 0.02
+    with pytest.raises(ConfigError, match="servo_lag_velocity without its pair"):
+        _guide(servo_lag_velocity=0.016)
+    with pytest.raises(ConfigError, match="hold.servo_lag_coulomb"):
+        _guide(servo_lag_coulomb=0.05, servo_lag_velocity=0.016)  # above 0.01 rad
+    with pytest.raises(ConfigError, match="hold.servo_lag_velocity"):
+        _guide(servo_lag_coulomb=0.001, servo_lag_velocity=-0.1)
+    with pytest.raises(ConfigError, match="hold.servo_lag_coulomb: 3 values for 7 joints"):
+        session.servo_lag(_guide(servo_lag_coulomb=[1e-3] * 3, servo_lag_velocity=0.0),
+                          base_limits)  # fmt: skip
+
+
+@pytest.fixture
+def base_limits():  # noqa: ANN201
+    from hgcli.robot_model import read_limits
+
+    return read_limits()
+
+
+def test_a_moving_command_is_sent_ahead_by_the_lag_and_the_first_one_is_not(
+    base_limits,  # noqa: ANN001
+) -> None:
+    """In the step: the command sent is the integrated one plus eq. (S4) of the joint speed;
+    at rest (the first tick of a run) nothing is added, so the first command is what the robot
+    executes. Negative control: the same ticks without the lag. (The deflection feed-forward
+    is off in both, so that the command sent and the integrated one differ by the lag alone.)"""
+    from hgcli.core import compensation
+    from hgcli.core.spatial import Wrench
+
+    tool = session.load_tool("default")
+    kinematics = session.make_kinematics(tool)
+    q = np.deg2rad([-12.0, 30.0, 0.0, -90.0, 0.0, 60.0, 0.0])
+    kin = kinematics.compute(q)
+    runs = {}
+    for name, lag in (("lag", {"servo_lag_coulomb": 1e-3, "servo_lag_velocity": 0.016}),
+                      ("none", {})):  # fmt: skip
+        cfg = _guide(deflection_feedforward=False, **lag)
+        params = session.control_params(cfg.model_copy(update={"engine": "numpy"}), tool,
+                                        base_limits)  # fmt: skip
+        g = compensation.tool_gravity_wrench_in_sensor(kin.R_base_sensor, params.tool)
+        rest = Wrench(g.force, g.torque)
+        push = Wrench(g.force + kin.R_base_sensor.T @ np.array([0.0, 15.0, 0.0]), g.torque)
+        first = moving = controller.step(controller.initial_state(kin, q, params, rest),
+                                         rest, kin, params)  # fmt: skip
+        for _ in range(300):  # 0.3 s of a 15 N push: the command moves
+            previous, moving = moving, controller.step(moving.state, push, kin, params)
+        runs[name] = (first, previous, moving, params)
+    first, previous, moving, params = runs["lag"]
+    assert np.max(np.abs(first.q_command - q)) < 1e-12  # no start-up jump
+    qdot = (moving.state.q_cmd - previous.state.q_cmd) / params.dt
+    assert np.abs(qdot).max() > 0.02  # it moves
+    expected = controller.servo_lag(qdot, params.servo_lag)
+    assert moving.q_command - moving.state.q_cmd == pytest.approx(expected, abs=1e-12)
+    assert np.abs(expected).max() > 5e-4
+    _, _, none, _ = runs["none"]
+    assert np.array_equal(none.q_command, none.state.q_cmd)  # negative control: nothing added
