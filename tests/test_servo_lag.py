@@ -111,3 +111,76 @@ def test_a_moving_command_is_sent_ahead_by_the_lag_and_the_first_one_is_not(
     assert np.abs(expected).max() > 5e-4
     _, _, none, _ = runs["none"]
     assert np.array_equal(none.q_command, none.state.q_cmd)  # negative control: nothing added
+
+
+def test_the_servo_lag_fit_by_hand_and_its_clip() -> None:
+    """Eq. (S5): two speeds determine c and d; a negative lag (noise) is clipped at 0."""
+    from hgcli.core.stiffness import servo_lag_fit
+
+    v, vs = np.array([0.05, 0.15]), 0.02
+    c, d = np.array([2e-3, 1e-5]), np.array([0.016, 0.0])
+    lag = c * np.tanh(v[:, None] / vs) + d * v[:, None]
+    fc, fd = servo_lag_fit(v, lag, vs)
+    assert fc == pytest.approx(c, rel=1e-9) and fd == pytest.approx(d, abs=1e-12)
+    fc, fd = servo_lag_fit(v, -lag, vs)  # ahead of the command: not a lag
+    assert not fc.any() and not fd.any()
+
+
+@settings(max_examples=100, deadline=None)
+@given(c=st.floats(0.0, 0.01), d=st.floats(0.0, 0.2), v1=st.floats(0.01, 0.1),
+       dv=st.floats(0.02, 0.5), vs=st.floats(0.005, 0.1))  # fmt: skip
+def test_the_servo_lag_fit_recovers_any_lag(c, d, v1, dv, vs) -> None:
+    from hgcli.core.stiffness import servo_lag_fit
+
+    v = np.array([v1, v1 + dv, v1 + 2 * dv])
+    lag = (c * np.tanh(v / vs) + d * v)[:, None]
+    fc, fd = servo_lag_fit(v, lag, vs)
+    assert fc[0] == pytest.approx(c, abs=1e-9) and fd[0] == pytest.approx(d, abs=1e-8)
+
+
+@given(amplitude=st.floats(0.01, 0.1), speed=st.floats(0.02, 0.3))
+def test_a_stretch_ends_at_its_amplitude_at_its_speed(amplitude, speed) -> None:
+    from hgcli.calibration.servolag import stretch
+
+    period = 0.001
+    if round(amplitude / speed / period) < 200:  # cruising shorter than a ramp: refused
+        with pytest.raises(ValueError, match="no constant-speed stretch"):
+            stretch(amplitude, speed, 0.1, period)
+        return
+    x = stretch(amplitude, speed, 0.1, period)
+    v = np.diff(np.concatenate([[0.0], x])) / period
+    assert x[-1] == pytest.approx(amplitude, rel=1e-12) and np.all(v > 0.0)
+    assert v.max() == pytest.approx(speed, rel=0.1)  # the cruise's speed, within a tick's rounding
+
+
+def _cli(capsys, *args: str) -> tuple[int, str, str]:  # noqa: ANN001
+    from hgcli.cli.main import main
+
+    code = main(list(args))
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_one_identification_at_a_time(capsys, tmp_path) -> None:  # noqa: ANN001
+    code, _, err = _cli(capsys, "calibrate", "--servo-lag", "--joint-stiffness",
+                        "--out", str(tmp_path / "run"))  # fmt: skip
+    assert code != 0 and "--servo-lag" in err and "one at a time" in err
+    assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.slow
+def test_the_command_writes_a_guide_config_with_the_lags(capsys, tmp_path) -> None:  # noqa: ANN001
+    from hgcli.config import load
+
+    run = tmp_path / "run"
+    code, out, err = _cli(capsys, "calibrate", "--servo-lag", "-R", "profile=realistic",
+                          "--out", str(run))  # fmt: skip
+    assert code == 0, err
+    assert "identified" not in err and "wrote" in out
+    guide = load(GuideConfig, run / "guide.toml")
+    c, d = np.asarray(guide.hold.servo_lag_coulomb), np.asarray(guide.hold.servo_lag_velocity)
+    assert c.shape == d.shape == (7,)
+    assert 1e-3 < c[6] < 3e-3 and np.all((d > 0.01) & (d < 0.03))  # the twin's wrist, its damping
+    base = load(GuideConfig, ROOT / "configs" / "guide.toml")
+    assert guide.model_dump(exclude={"hold"}) == base.model_dump(exclude={"hold"})  # the rest kept
+    assert (run / "report.json").exists() and (run / "report.txt").exists()

@@ -162,3 +162,43 @@ def test_the_servos_give_is_fed_forward_too(tmp_path: Path) -> None:
     without, _ = guide(tmp_path / "without", robot_options=REALISTIC, seed=1)
     assert true_cross(fed) < 0.8 * true_cross(without)  # measured 0.63x
     assert true_cross(fed) < 0.2
+
+
+@pytest.mark.slow
+def test_the_servos_lag_is_identified_and_fed_forward(tmp_path: Path) -> None:
+    """The twin's servos stay behind a moving command by the gears' friction over their
+    stiffness (1 N·m on a 535 N·m/rad wrist servo: 1.9 mrad, 0.1 deg) and by their damping
+    (16 ms). ``hg calibrate --servo-lag`` (eq. (S5)) identifies both from the robot's own
+    readings; fed forward (eq. (S4)), seed 0's paper push turns the tool less. Measured: the
+    wrist's Coulomb lags within 3 % of the twin's (A5-A7), the velocity lags within 5 %; true
+    orientation change 0.033 deg against 0.079 deg without it (the negative control)."""
+    from hgcli import api
+    from hgcli.calibration import servolag
+    from hgcli.config import guide_config_path
+
+    guide_cfg = session.load_guide_config(guide_config_path("ft"))
+    result = servolag.identify_on("sim", "ft", session.load_tool("default"), guide_cfg,
+                                  REALISTIC, {}, seed=0)  # fmt: skip
+    ctx = api.PluginContext(tool=session.load_tool("default"), period=0.001, seed=0)
+    robot = api.load_robot("sim", REALISTIC, ctx)
+    with robot:
+        kp = robot.true_servo_stiffness
+        twin = robot._twin
+        kv, cfg = twin.kv, twin.cfg
+    coulomb = cfg.coulomb_friction / kp
+    velocity = (kv + cfg.viscous_friction) / kp
+    assert np.all(np.abs(result.coulomb[4:] / coulomb[4:] - 1.0) < 0.1)  # measured < 3 %
+    assert np.all(np.abs(result.coulomb[:4] - coulomb[:4]) < 1e-5)  # tiny on the stiff joints
+    assert np.all(np.abs(result.velocity / velocity - 1.0) < 0.1)  # measured < 5 %
+
+    hold = {"servo_stiffness": kp.tolist()}
+    lagged = {**hold, "servo_lag_coulomb": result.coulomb.tolist(),
+              "servo_lag_velocity": result.velocity.tolist()}  # fmt: skip
+    fed, _ = guide(tmp_path / "fed", robot_options=REALISTIC, seed=0,
+                   guide_overrides={"hold": lagged})  # fmt: skip
+    assert fed["reason"] == "scenario complete"
+    without, _ = guide(tmp_path / "without", robot_options=REALISTIC, seed=0,
+                       guide_overrides={"hold": hold})  # fmt: skip
+    assert fed["true_max_rotation_deg"] < 0.7 * without["true_max_rotation_deg"]
+    assert fed["true_max_rotation_deg"] < 0.07
+    assert true_cross(fed) < 1.5 * true_cross(without)  # the line no worse for it

@@ -274,10 +274,16 @@ def guide_config_text(base_text: str, result: StiffnessResult, header: str) -> s
     how = "identified (hg calibrate --joint-stiffness)"
     joints = ", ".join(f"{k:.1f}" for k in result.fit.stiffness)
     servos = ", ".join(f"{min(k, MAX_SERVO_STIFFNESS):.1f}" for k in result.servo_stiffness)
-    lines = {
+    return with_hold_values(base_text, {
         "joint_stiffness": f"joint_stiffness = [{joints}]  # [N·m/rad], {how}",
         "servo_stiffness": f"servo_stiffness = [{servos}]  # [N·m/rad], {how}",
-    }
+    }, header)  # fmt: skip
+
+
+def with_hold_values(base_text: str, lines: dict[str, str], header: str) -> str:
+    """``base_text`` (a guide config's TOML, comments kept) with the ``[hold]`` keys of
+    ``lines`` set to their lines (replaced where the table has them, added to it where not, a
+    table added where there is none), and ``header`` (comment lines) on top."""
     table, written, out = None, set(), []
 
     def rest_of_hold() -> list[str]:

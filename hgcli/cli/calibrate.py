@@ -66,10 +66,17 @@ JOINT_STIFFNESS = typer.Option(
     help="Identify each joint's stiffness instead, with the tool clamped in a fixture (motor "
          "steps of about 1.5 mrad, docs/calibration.md); writes a guide config (--output, "
          "default RUN/guide.toml) that is --config with the identified [hold] joint_stiffness.")
+SERVO_LAG = typer.Option(
+    False, "--servo-lag",
+    help="Identify how far each joint's position servo stays behind a moving command instead, "
+         "the tool mounted and free (each joint moves 3 deg out and back at 0.05 and 0.15 "
+         "rad/s, docs/calibration.md); writes a guide config (--output, default "
+         "RUN/guide.toml) that is --config with the identified [hold] servo_lag_coulomb and "
+         "servo_lag_velocity.")
 GUIDE_CONFIG = typer.Option(
     None, "--config",
-    help="With --joint-stiffness: the guide config to start from (default the wrench "
-         "source's, configs/guide.toml).")
+    help="With --joint-stiffness or --servo-lag: the guide config to start from (default the "
+         "wrench source's, configs/guide.toml).")
 OUT = typer.Option(
     None, "--out", "-o",
     help="Run folder for report.json and report.txt; default runs/<date-time>-calibrate "
@@ -101,6 +108,7 @@ def calibrate(
     rerun_file: Path = rerun_options.FILE,
     rerun_url: str = rerun_options.URL,
     joint_stiffness: bool = JOINT_STIFFNESS,
+    servo_lag: bool = SERVO_LAG,
     config: Path = GUIDE_CONFIG,
 ) -> None:
     """Identify the tool's mass, centre of mass and the sensor bias.
@@ -132,9 +140,12 @@ def calibrate(
     if rate is None:  # a robot that sets its own pace (an FRI controller) sets the rate
         rate = common.robot_rate(robot, robot_options) or DEFAULT_RATE_HZ
     run_dir = out if out is not None else _default_run_dir()
-    if joint_stiffness:
-        _joint_stiffness(robot, wrench, tool, config, output, run_dir, robot_options,
-                         wrench_options, seed, 1.0 / rate)
+    if joint_stiffness and servo_lag:
+        raise ConfigError("--servo-lag", ["one at a time: --joint-stiffness clamps the tool, "
+                                          "--servo-lag needs it free"])  # fmt: skip
+    if joint_stiffness or servo_lag:
+        _hold_identification(servo_lag, robot, wrench, tool, config, output, run_dir,
+                             robot_options, wrench_options, seed, 1.0 / rate)  # fmt: skip
         return
     viz_options = rerun_options.RerunOptions.from_cli(rerun, rerun_file, rerun_url)
     if viz_options.mode is rerun_options.RerunMode.AUTO and not rerun_options.display_available():
@@ -173,20 +184,27 @@ def calibrate(
     typer.echo(outcome.text)
 
 
-def _joint_stiffness(robot: str, wrench: str, tool: str, config: Path | None,
-                     output: Path | None, run_dir: Path, robot_options: dict,
-                     wrench_options: dict, seed: int, period: float) -> None:
-    """`hg calibrate --joint-stiffness` (hgcli.calibration.stiffness)."""
+def _hold_identification(servo_lag: bool, robot: str, wrench: str, tool: str,
+                         config: Path | None, output: Path | None, run_dir: Path,
+                         robot_options: dict, wrench_options: dict, seed: int,
+                         period: float) -> None:  # fmt: skip
+    """`hg calibrate --joint-stiffness` (hgcli.calibration.stiffness) and `--servo-lag`
+    (hgcli.calibration.servolag): each writes a guide config with its [hold] values."""
     from hgcli import session
-    from hgcli.calibration.stiffness import StiffnessRequest, run_stiffness
     from hgcli.config import guide_config_path
 
-    req = StiffnessRequest(
+    if servo_lag:
+        from hgcli.calibration.servolag import LagRequest as Request
+        from hgcli.calibration.servolag import run_servo_lag as run
+    else:
+        from hgcli.calibration.stiffness import StiffnessRequest as Request  # type: ignore[assignment]
+        from hgcli.calibration.stiffness import run_stiffness as run  # type: ignore[assignment]
+    req = Request(
         robot=robot, wrench=wrench, tool=session.load_tool(tool),
         guide_path=config if config is not None else guide_config_path(wrench), out=run_dir,
         output=output, robot_options=robot_options, wrench_options=wrench_options, seed=seed,
         period=period)
-    typer.echo(run_stiffness(req))
+    typer.echo(run(req))
 
 
 def _open_viz(options: rerun_options.RerunOptions, req: CalibrateRequest) -> Any:

@@ -80,6 +80,30 @@ def servo_stiffness(d_command: Array, d_theta: Array, d_tau: Array) -> Array:
         return np.where(held, load / np.where(held, error, 1.0), np.inf)
 
 
+def servo_lag_fit(speeds: Array, lag: Array, smoothing: float) -> tuple[Array, Array]:
+    """Eq. (S5): the servo-lag model of eq. (S4), lag(v) = c tanh(v / v_s) + d v, fitted per
+    joint by least squares to the lags measured at constant joint speeds.
+
+    ``lag`` is each joint's half difference of its servo error (command the robot executes
+    minus the motor position) between the runs at +v and at -v over the same stretch of
+    joint: the load of the arm's weight is the same both ways and cancels, what is left
+    turns sign with the motion (friction, damping).
+
+    Args:
+        speeds: (k,) the joint speeds of the runs [rad/s], k >= 2, distinct, > 0.
+        lag: (k, n) per speed and joint, the half difference [rad].
+        smoothing: v_s of eq. (S4) [rad/s].
+
+    Returns:
+        (c [rad], d [s]) per joint, each clipped at 0 (a negative lag is noise: the servo is
+        not ahead of its command).
+    """
+    v = np.asarray(speeds, dtype=float)
+    A = np.column_stack([np.tanh(v / smoothing), v])
+    coef, *_ = np.linalg.lstsq(A, np.asarray(lag, dtype=float), rcond=None)
+    return np.maximum(coef[0], 0.0), np.maximum(coef[1], 0.0)
+
+
 @dataclass(frozen=True)
 class StiffnessFit:
     """Result of :func:`identify`.

@@ -1,0 +1,290 @@
+"""`hg calibrate --servo-lag`: how far each joint's position servo stays behind a moving command.
+
+A position servo that holds its motor by a finite stiffness stays behind a moving command by
+the gears' friction and the damping over that stiffness (eq. (S4), ``controller.servo_lag``).
+The joint-torque sensor sits on the link side of the gears and never sees the friction, so the
+control law cannot correct it from its measurements until the tool has turned; it is fed
+forward instead, with the two numbers per joint this procedure identifies.
+
+With the tool mounted and free (not clamped), each joint in turn moves by ``amplitude`` out and
+back at each of the ``speeds``, the others held. During the middle of each constant-speed
+stretch the procedure averages the joint's servo error: the command the robot executes
+(``RobotState.q_commanded``) minus the motor position it reports. Out and back cover the same
+stretch of joint, so the load of the arm's weight is the same both ways: half the difference
+of the two averages is the part that turns sign with the motion, which eq. (S5)
+(``core.stiffness.servo_lag_fit``) fits with c tanh(v / v_s) + d v.
+
+The result is written as ``[hold] servo_lag_coulomb`` and ``servo_lag_velocity`` of a guide
+config. Only the robot's own readings are used (no wrench, no model). docs/calibration.md.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import datetime as _dt
+import json
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from hgcli import loop
+from hgcli.config import MAX_SERVO_COULOMB_LAG, MAX_SERVO_VELOCITY_LAG, GuideConfig, ToolConfig
+from hgcli.core import stiffness as model
+from hgcli.core.snapshot import KinematicsSnapshot
+from hgcli.plugin_api import PluginContext, RobotState, WrenchSample
+
+from .errors import CalibrationError
+from .stiffness import _write_atomically, with_hold_values
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class LagSettings:
+    """How the joints are moved.
+
+    Attributes:
+        amplitude: how far each joint moves out and back [rad].
+        speeds: the constant joint speeds [rad/s], at least two, distinct.
+        ramp_s: the time to reach each speed and to stop from it [s].
+        settle_s: the wait at rest after each stretch [s].
+        sample_fraction: the middle part of each constant-speed stretch averaged.
+        smoothing: v_s of eq. (S4) [rad/s] (the guide config's ``servo_lag_smoothing``).
+    """
+
+    amplitude: float = 0.05
+    speeds: tuple[float, ...] = (0.05, 0.15)
+    ramp_s: float = 0.1
+    settle_s: float = 0.3
+    sample_fraction: float = 0.5
+    smoothing: float = 0.02
+
+
+@dataclass
+class LagResult:
+    """What the procedure measured and identified, per joint."""
+
+    coulomb: Array  # c [rad]
+    velocity: Array  # d [s]
+    speeds: Array  # (k,) [rad/s]
+    lag: Array  # (k, n): the half differences [rad]
+    q_start: Array
+    joint_names: tuple[str, ...] = ()
+
+
+def stretch(amplitude: float, speed: float, ramp_s: float, period: float) -> Array:
+    """The offsets [rad] of one move by ``amplitude`` at ``speed``, one per tick: the speed
+    ramps up and down linearly over ``ramp_s`` (a trapezoid), the last offset is the amplitude.
+
+    Raises:
+        ValueError: the move is too short to cruise at ``speed`` for at least ``ramp_s``.
+    """
+    ramp = max(1, round(ramp_s / period))
+    cruise = round(abs(amplitude) / speed / period) - ramp
+    if cruise < ramp:
+        raise ValueError(
+            f"a move of {amplitude:g} rad at {speed:g} rad/s has no constant-speed stretch to "
+            f"measure (ramps of {ramp_s:g} s): a larger amplitude or a lower speed"
+        )
+    up = np.arange(1, ramp + 1) / ramp
+    v = np.concatenate([up, np.ones(cruise), up[::-1]])
+    x = np.cumsum(v)
+    return amplitude * x / x[-1]
+
+
+class LagProbe:
+    """A commander (:class:`hgcli.loop.Commander`) that moves each joint out and back at each
+    speed and averages its servo error in the middle of each stretch."""
+
+    def __init__(self, n: int, period: float, settings: LagSettings) -> None:
+        self.n, self.period, self.settings = n, period, settings
+        self.phase = "the start"
+        # errors[speed][joint] = [mean out, mean back]
+        self.errors = np.full((len(settings.speeds), n, 2), np.nan)
+
+    def start(self, state: RobotState, kin: KinematicsSnapshot, sample: WrenchSample) -> None:
+        if state.q_commanded is None:
+            raise CalibrationError(
+                "the robot does not report the command it executes (q_commanded): its servo "
+                "error cannot be measured"
+            )
+        self.q0 = np.array(state.q_commanded, dtype=float)
+        s = self.settings
+        settle = max(1, round(s.settle_s / self.period))
+        script = []  # (joint, speed index, direction 0 out / 1 back or None at rest, offsets)
+        for i in range(self.n):
+            for k, v in enumerate(s.speeds):
+                out = stretch(s.amplitude, v, s.ramp_s, self.period)
+                held_out, held_back = np.full(settle, s.amplitude), np.zeros(settle)
+                script += [(i, k, 0, out), (i, k, None, held_out),
+                           (i, k, 1, s.amplitude - out), (i, k, None, held_back)]  # fmt: skip
+        self._script = script[::-1]
+        self._tick = 0
+        self._samples: list[float] = []
+
+    def step(
+        self, state: RobotState, kin: KinematicsSnapshot, sample: WrenchSample
+    ) -> loop.Command:
+        i, k, direction, offsets = self._script[-1]
+        t = self._tick
+        self.phase = f"A{i + 1} ({i + 1}/{self.n}) at {self.settings.speeds[k]:g} rad/s"
+        if direction is not None:
+            middle = (1.0 - self.settings.sample_fraction) / 2.0
+            if middle * offsets.size <= t < (1.0 - middle) * offsets.size:
+                self._samples.append(float(state.q_commanded[i] - state.q[i]))
+        q = self.q0.copy()
+        q[i] += offsets[t]
+        self._tick += 1
+        if self._tick >= offsets.size:
+            self._script.pop()
+            self._tick = 0
+            if direction is not None:
+                self.errors[k, i, direction] = np.mean(self._samples)
+                self._samples = []
+        return loop.Command(q)
+
+    @property
+    def finished(self) -> str | None:
+        if hasattr(self, "_script") and not self._script:
+            return "every joint moved"
+        return None
+
+
+def measure(robot: Any, source: Any, kinematics: Any, period: float,
+            settings: LagSettings | None = None) -> LagResult:  # fmt: skip
+    """Move every joint out and back at each speed and identify its servo lag, eq. (S5).
+
+    Raises:
+        CalibrationError: the robot or sensor failed, or it reports no executed command.
+        KeyboardInterrupt: Ctrl-C or SIGTERM; the robot holds its last command.
+    """
+    settings = settings or LagSettings()
+    n = robot.robot_model.limits.q_min.size
+    probe = LagProbe(n, period, settings)
+    with loop.sigterm_stops():
+        outcome = loop.run(robot, source, kinematics, probe)
+    if outcome.interrupted:
+        raise KeyboardInterrupt(outcome.reason)
+    if not outcome.ok or np.isnan(probe.errors).any():
+        reason = outcome.reason.removeprefix("commander: ")
+        raise CalibrationError(
+            f"stopped at {probe.phase}: {reason}; the robot holds where it is and nothing was "
+            "written"
+        )
+    # out at +v minus back at -v, halved: the part of the error that turns with the motion
+    lag = (probe.errors[:, :, 0] - probe.errors[:, :, 1]) / 2.0
+    speeds = np.asarray(settings.speeds, dtype=float)
+    c, d = model.servo_lag_fit(speeds, lag, settings.smoothing)
+    return LagResult(np.minimum(c, MAX_SERVO_COULOMB_LAG), np.minimum(d, MAX_SERVO_VELOCITY_LAG),
+                     speeds, lag, probe.q0)  # fmt: skip
+
+
+def identify_on(
+    robot_name: str,
+    wrench_name: str,
+    tool: ToolConfig,
+    guide: GuideConfig,
+    robot_options: dict[str, Any],
+    wrench_options: dict[str, Any],
+    seed: int = 0,
+    settings: LagSettings | None = None,
+    period: float | None = None,
+) -> LagResult:
+    """Open the plugins, move the joints and identify their servo lag; the control period [s]
+    is the guide config's rate unless given, the smoothing its ``servo_lag_smoothing``."""
+    from dataclasses import replace
+
+    from hgcli import session
+
+    settings = replace(settings or LagSettings(), smoothing=guide.hold.servo_lag_smoothing)
+    period = 1.0 / guide.rate_hz if period is None else period
+    context = PluginContext(tool=tool, period=period, seed=seed)
+    plugins = session.make_plugins(robot_name, wrench_name, context, robot_options, wrench_options)
+    kinematics = session.make_kinematics(tool, plugins.robot.model_path)
+    with loop.frozen_heap(), plugins.robot, plugins.source:
+        result = measure(plugins.robot, plugins.source, kinematics, context.period, settings)
+        result.joint_names = tuple(plugins.robot.robot_model.joint_names)
+        return result
+
+
+def hold_lines(result: LagResult) -> dict[str, str]:
+    """The ``[hold]`` lines of a guide config with the identified lags."""
+    how = "identified (hg calibrate --servo-lag)"
+    c = ", ".join(f"{x:.3e}" for x in result.coulomb)
+    d = ", ".join(f"{x:.5f}" for x in result.velocity)
+    return {
+        "servo_lag_coulomb": f"servo_lag_coulomb = [{c}]  # [rad], {how}",
+        "servo_lag_velocity": f"servo_lag_velocity = [{d}]  # [s], {how}",
+    }
+
+
+def report_text(result: LagResult) -> str:
+    """The identification as a table, one row per joint."""
+    names = result.joint_names or tuple(f"A{i + 1}" for i in range(result.coulomb.size))
+    head = " | ".join(f"lag at {v:g} rad/s [mrad]" for v in result.speeds)
+    rows = [f"| joint | Coulomb lag c [mrad] | velocity lag d [ms] | {head} |",
+            "|---|---|---|" + "---|" * result.speeds.size]  # fmt: skip
+    for i, name in enumerate(names):
+        lags = " | ".join(f"{1e3 * x:.3f}" for x in result.lag[:, i])
+        rows.append(f"| {name} | {1e3 * result.coulomb[i]:.3f} | {1e3 * result.velocity[i]:.2f} "
+                    f"| {lags} |")  # fmt: skip
+    return "\n".join(rows)
+
+
+@dataclass
+class LagRequest:
+    """Everything `hg calibrate --servo-lag` was asked (as :class:`StiffnessRequest`)."""
+
+    robot: str
+    wrench: str
+    tool: ToolConfig
+    guide_path: Path
+    out: Path
+    output: Path | None = None
+    robot_options: dict[str, Any] = field(default_factory=dict)
+    wrench_options: dict[str, Any] = field(default_factory=dict)
+    seed: int = 0
+    settings: LagSettings = field(default_factory=LagSettings)
+    period: float | None = None
+
+
+def run_servo_lag(req: LagRequest) -> str:
+    """Identify the servo lags and write the guide config that feeds them forward; returns
+    the report. Nothing is written unless the identification succeeded."""
+    from hgcli.config import load, validate
+    from hgcli.runlock import RunLock
+
+    guide = load(GuideConfig, req.guide_path)
+    made = not req.out.exists()
+    try:
+        with RunLock(req.out, "calibrate --servo-lag"):
+            result = identify_on(
+                req.robot, req.wrench, req.tool, guide, req.robot_options,
+                req.wrench_options, req.seed, req.settings, req.period,
+            )  # fmt: skip
+            stamp = _dt.datetime.now(_dt.UTC).replace(microsecond=0).isoformat()
+            table = report_text(result)
+            header = (f"{req.guide_path.name} with the servo lag identified by hg calibrate "
+                      f"--servo-lag\non {stamp}, robot {req.robot}:\n{table}")  # fmt: skip
+            text = with_hold_values(req.guide_path.read_text(encoding="utf-8"),
+                                    hold_lines(result), header)  # fmt: skip
+            validate(GuideConfig, tomllib.loads(text), "the identified guide config")
+            output = req.output or req.out / "guide.toml"
+            req.out.mkdir(parents=True, exist_ok=True)
+            (req.out / "report.txt").write_text(table + "\n", encoding="utf-8")
+            (req.out / "report.json").write_text(json.dumps({
+                "created": stamp, "robot": req.robot, "guide_config": str(req.guide_path),
+                "q_start": result.q_start.tolist(), "speeds": result.speeds.tolist(),
+                "lag": result.lag.tolist(), "servo_lag_coulomb": result.coulomb.tolist(),
+                "servo_lag_velocity": result.velocity.tolist(),
+            }, indent=2) + "\n", encoding="utf-8")  # fmt: skip
+            _write_atomically(output, text)
+    finally:
+        if made:
+            with contextlib.suppress(OSError):
+                req.out.rmdir()  # only when empty: a refused identification leaves no folder
+    return f"{table}\nwrote {output} (hg guide --config {output})"
