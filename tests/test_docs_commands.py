@@ -84,6 +84,7 @@ SLOW = {
     "hg calibrate --robot sim --wrench netft-sim",
     "hg calibrate --joint-stiffness -R profile=realistic -R twin.fixture=true --out "
     "runs/stiffness",
+    "hg calibrate --servo-lag -R profile=realistic --out runs/servo-lag",
 }
 
 
