@@ -60,6 +60,12 @@ class IdentifyStiffness(Strict):
         description="guide with the position servos' give identified too (hold.servo_stiffness, "
         "which hg calibrate --joint-stiffness writes); false: the joints' stiffness only",
     )
+    servo_lag: bool = Field(
+        False,
+        description="also identify the servos' lag behind a moving command with the tool free "
+        "(hg calibrate --servo-lag, on the set's robot_options without the clamp) and guide "
+        "with it (hold.servo_lag_coulomb, servo_lag_velocity)",
+    )
 
 
 class ParameterSet(Strict):
@@ -359,9 +365,10 @@ def run_one(spec: RunSpec) -> RunRow:
 
 
 def _identified_stiffness(spec: RunSpec, guide: GuideConfig) -> dict[str, list[float]]:
-    """The ``[hold]`` overrides identified on this run's robot and seed with the tool clamped
-    (:mod:`hgcli.calibration.stiffness`): ``joint_stiffness``, and ``servo_stiffness`` where the
-    set asks for it; written to ``joint-stiffness.json`` in the run folder."""
+    """The ``[hold]`` overrides identified on this run's robot and seed: ``joint_stiffness``
+    with the tool clamped (:mod:`hgcli.calibration.stiffness`), and where the set asks for
+    them ``servo_stiffness`` from the same steps and the servo lags with the tool free
+    (:mod:`hgcli.calibration.servolag`); written to ``joint-stiffness.json`` in the run folder."""
     from hgcli import session
     from hgcli.calibration import stiffness
 
@@ -375,6 +382,15 @@ def _identified_stiffness(spec: RunSpec, guide: GuideConfig) -> dict[str, list[f
         hold["servo_stiffness"] = [
             round(float(min(k, MAX_SERVO_STIFFNESS)), 1) for k in result.servo_stiffness
         ]
+    if spec.identify_stiffness.get("servo_lag", False):
+        from hgcli.calibration import servolag
+
+        lag = servolag.identify_on(
+            spec.robot, spec.wrench, session.load_tool(spec.tool), guide, spec.robot_options,
+            spec.wrench_options, spec.seed,
+        )
+        hold["servo_lag_coulomb"] = [float(f"{c:.4e}") for c in lag.coulomb]
+        hold["servo_lag_velocity"] = [round(float(d), 6) for d in lag.velocity]
     written = {**hold, "std": [round(float(k), 1) for k in result.fit.stiffness_std]}
     (Path(spec.out) / "joint-stiffness.json").write_text(json.dumps(written) + "\n",
                                                          encoding="utf-8")

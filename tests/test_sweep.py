@@ -311,6 +311,10 @@ def test_identify_stiffness_passes_what_was_identified_to_the_guide(
     result = SimpleNamespace(fit=SimpleNamespace(stiffness=joints, stiffness_std=joints * 0.01),
                              servo_stiffness=servos)
     monkeypatch.setattr(stiffness, "identify_on", lambda *args: result)
+    from hgcli.calibration import servolag
+
+    lags = SimpleNamespace(coulomb=np.full(7, 1.5e-3), velocity=np.full(7, 0.016))
+    monkeypatch.setattr(servolag, "identify_on", lambda *args: lags)
     seen = []
 
     def fake_run_guide(req):  # noqa: ANN001, ANN202
@@ -330,6 +334,13 @@ def test_identify_stiffness_passes_what_was_identified_to_the_guide(
             assert list(seen[-1].servo_stiffness) == written["servo_stiffness"]
         else:
             assert "servo_stiffness" not in written and seen[-1].servo_stiffness is None
+        assert seen[-1].servo_lag_coulomb is None  # not asked for
+    out = tmp_path / "lag"
+    run_one(_spec(tmp_path, out=str(out), identify_stiffness={"robot_options": {},
+                                                              "servo_lag": True}))  # fmt: skip
+    written = json.loads((out / "joint-stiffness.json").read_text())
+    assert written["servo_lag_coulomb"] == [1.5e-3] * 7 == list(seen[-1].servo_lag_coulomb)
+    assert written["servo_lag_velocity"] == [0.016] * 7 == list(seen[-1].servo_lag_velocity)
 
     text = 'format_version = 1\nwrench = ["ft"]\nscenarios = ["paper"]\n[[parameter_sets]]\n'
     with pytest.raises(ConfigError, match="servo_stifness"):
