@@ -35,10 +35,10 @@ from hgcli import loop
 from hgcli.config import MAX_SERVO_COULOMB_LAG, MAX_SERVO_VELOCITY_LAG, GuideConfig, ToolConfig
 from hgcli.core import stiffness as model
 from hgcli.core.snapshot import KinematicsSnapshot
-from hgcli.plugin_api import PluginContext, RobotState, WrenchSample
+from hgcli.plugin_api import RobotState, WrenchSample
 
 from .errors import CalibrationError
-from .stiffness import _write_atomically, with_hold_values
+from .stiffness import _write_atomically, on_robot, with_hold_values
 
 Array = NDArray[np.float64]
 
@@ -198,17 +198,10 @@ def identify_on(
     is the guide config's rate unless given, the smoothing its ``servo_lag_smoothing``."""
     from dataclasses import replace
 
-    from hgcli import session
-
     settings = replace(settings or LagSettings(), smoothing=guide.hold.servo_lag_smoothing)
-    period = 1.0 / guide.rate_hz if period is None else period
-    context = PluginContext(tool=tool, period=period, seed=seed)
-    plugins = session.make_plugins(robot_name, wrench_name, context, robot_options, wrench_options)
-    kinematics = session.make_kinematics(tool, plugins.robot.model_path)
-    with loop.frozen_heap(), plugins.robot, plugins.source:
-        result = measure(plugins.robot, plugins.source, kinematics, context.period, settings)
-        result.joint_names = tuple(plugins.robot.robot_model.joint_names)
-        return result
+    return on_robot(robot_name, wrench_name, tool, guide, robot_options, wrench_options, seed,
+                    period, lambda robot, source, kinematics, dt: measure(
+                        robot, source, kinematics, dt, settings))  # fmt: skip
 
 
 def hold_lines(result: LagResult) -> dict[str, str]:

@@ -252,6 +252,33 @@ def identify_on(
     """Open the plugins (the tool clamped: ``robot_options`` say how on a simulator), step the
     joints and identify their stiffness; the nominal stiffness is the guide config's, the
     control period [s] its rate unless given."""
+
+    from hgcli import session
+
+    def run(robot: RobotDriver, source: WrenchSource, kinematics: Kinematics,
+            period: float) -> StiffnessResult:  # fmt: skip
+        nominal = session.joint_stiffness(guide, robot.robot_model.limits)
+        return measure(robot, source, kinematics, nominal, period, settings)
+
+    return on_robot(robot_name, wrench_name, tool, guide, robot_options, wrench_options, seed,
+                    period, run)  # fmt: skip
+
+
+def on_robot(
+    robot_name: str,
+    wrench_name: str,
+    tool: ToolConfig,
+    guide: GuideConfig,
+    robot_options: dict[str, Any],
+    wrench_options: dict[str, Any],
+    seed: int,
+    period: float | None,
+    run: Any,
+) -> Any:
+    """Open the robot and wrench plugins (the heap collected before), ``run(robot, source,
+    kinematics, period)`` on them, close them, and return its result with the robot's joint
+    names set (``result.joint_names``); the control period [s] is the guide config's rate
+    unless given."""
     from hgcli import session
 
     period = 1.0 / guide.rate_hz if period is None else period
@@ -259,10 +286,7 @@ def identify_on(
     plugins = session.make_plugins(robot_name, wrench_name, context, robot_options, wrench_options)
     kinematics = session.make_kinematics(tool, plugins.robot.model_path)
     with loop.frozen_heap(), plugins.robot, plugins.source:  # collected before the robot opens
-        nominal = session.joint_stiffness(guide, plugins.robot.robot_model.limits)
-        result = measure(
-            plugins.robot, plugins.source, kinematics, nominal, context.period, settings
-        )
+        result = run(plugins.robot, plugins.source, kinematics, context.period)
         result.joint_names = tuple(plugins.robot.robot_model.joint_names)
         return result
 
