@@ -107,6 +107,27 @@ def test_the_hold_is_stable_across_servo_bandwidth_and_delay(
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("bandwidth", [10.0, 50.0])
+def test_the_hold_with_the_servo_lag_fed_forward_is_stable(
+    tmp_path: Path, bandwidth: float
+) -> None:
+    """The same, with eq. (S4)'s lead on the command: at rest the hold loop's corrections pass
+    through c tanh(qdot / v_s) + d qdot, a gain of c / v_s + d [s] on the joint speed (0.4 s on
+    a 10 Hz wrist: the lags as hg calibrate --servo-lag identifies them there, 4x those of
+    20 Hz). Delay 3 cycles; measured below 0.005 mm."""
+    scale = (20.0 / bandwidth) ** 2  # the Coulomb lag grows as the servo's stiffness falls
+    wrist = [8e-4 * scale, 9e-4 * scale, 1.9e-3 * scale]
+    lag = {"servo_lag_coulomb": [2.5e-5 * scale] * 4 + wrist,
+           "servo_lag_velocity": 2.0 / (2.0 * np.pi * bandwidth)}  # fmt: skip
+    twin = {"servo_bandwidth_hz": bandwidth, "delay_cycles": 3}
+    summary, rec = guide(tmp_path, scenario="hands-off", duration=3.0,
+                         robot_options={**REALISTIC, "twin": twin},
+                         guide_overrides={"hold": lag})  # fmt: skip
+    p = rec.true_tcp_position
+    assert np.abs(p - p[0]).max() < 0.02e-3
+
+
+@pytest.mark.slow
 def test_a_hold_gain_beyond_the_margin_rings(tmp_path: Path) -> None:
     """Negative control of the stability test: at 30 /s the link-side loop rings up under the
     paper push (measured 2.7 mm true; 20 /s: 0.12 mm, the shipped 10 /s: 0.11 mm)."""
@@ -169,17 +190,18 @@ def test_the_servos_lag_is_identified_and_fed_forward(tmp_path: Path) -> None:
     """The twin's servos stay behind a moving command by the gears' friction over their
     stiffness (1 N·m on a 535 N·m/rad wrist servo: 1.9 mrad, 0.1 deg) and by their damping
     (16 ms). ``hg calibrate --servo-lag`` (eq. (S5)) identifies both from the robot's own
-    readings; fed forward (eq. (S4)), seed 0's paper push turns the tool less. Measured: the
-    wrist's Coulomb lags within 3 % of the twin's (A5-A7), the velocity lags within 5 %; true
-    orientation change 0.033 deg against 0.079 deg without it (the negative control)."""
+    readings; fed forward (eq. (S4)) on top of the identified joints and servos, seed 0's paper
+    push turns the tool less. Measured: the wrist's Coulomb lags within 2.4 % of the twin's
+    (A5-A7), the velocity lags within 4 %; true orientation change 0.035 deg against 0.077 deg
+    without the lag (the negative control; the sweep worst-case, docs/control.md)."""
     from hgcli import api
-    from hgcli.calibration import servolag
-    from hgcli.config import guide_config_path
+    from hgcli.calibration import servolag, stiffness
+    from hgcli.config import MAX_SERVO_STIFFNESS, guide_config_path
 
+    tool = session.load_tool("default")
     guide_cfg = session.load_guide_config(guide_config_path("ft"))
-    result = servolag.identify_on("sim", "ft", session.load_tool("default"), guide_cfg,
-                                  REALISTIC, {}, seed=0)  # fmt: skip
-    ctx = api.PluginContext(tool=session.load_tool("default"), period=0.001, seed=0)
+    lag = servolag.identify_on("sim", "ft", tool, guide_cfg, REALISTIC, {}, seed=0)
+    ctx = api.PluginContext(tool=tool, period=0.001, seed=0)
     robot = api.load_robot("sim", REALISTIC, ctx)
     with robot:
         kp = robot.true_servo_stiffness
@@ -187,18 +209,21 @@ def test_the_servos_lag_is_identified_and_fed_forward(tmp_path: Path) -> None:
         kv, cfg = twin.kv, twin.cfg
     coulomb = cfg.coulomb_friction / kp
     velocity = (kv + cfg.viscous_friction) / kp
-    assert np.all(np.abs(result.coulomb[4:] / coulomb[4:] - 1.0) < 0.1)  # measured < 3 %
-    assert np.all(np.abs(result.coulomb[:4] - coulomb[:4]) < 1e-5)  # tiny on the stiff joints
-    assert np.all(np.abs(result.velocity / velocity - 1.0) < 0.1)  # measured < 5 %
+    assert np.all(np.abs(lag.coulomb[4:] / coulomb[4:] - 1.0) < 0.1)  # measured < 2.4 %
+    assert np.all(np.abs(lag.coulomb[:4] - coulomb[:4]) < 1e-5)  # tiny on the stiff joints
+    assert np.all(np.abs(lag.velocity / velocity - 1.0) < 0.1)  # measured < 4 %
 
-    hold = {"servo_stiffness": kp.tolist()}
-    lagged = {**hold, "servo_lag_coulomb": result.coulomb.tolist(),
-              "servo_lag_velocity": result.velocity.tolist()}  # fmt: skip
+    clamped = {**REALISTIC, "twin": {"fixture": True}}
+    joints = stiffness.identify_on("sim", "ft", tool, guide_cfg, clamped, {}, seed=0)
+    hold = {"joint_stiffness": joints.fit.stiffness.tolist(),
+            "servo_stiffness": np.minimum(joints.servo_stiffness, MAX_SERVO_STIFFNESS).tolist()}
+    lagged = {**hold, "servo_lag_coulomb": lag.coulomb.tolist(),
+              "servo_lag_velocity": lag.velocity.tolist()}  # fmt: skip
     fed, _ = guide(tmp_path / "fed", robot_options=REALISTIC, seed=0,
                    guide_overrides={"hold": lagged})  # fmt: skip
     assert fed["reason"] == "scenario complete"
     without, _ = guide(tmp_path / "without", robot_options=REALISTIC, seed=0,
                        guide_overrides={"hold": hold})  # fmt: skip
-    assert fed["true_max_rotation_deg"] < 0.7 * without["true_max_rotation_deg"]
-    assert fed["true_max_rotation_deg"] < 0.07
+    assert fed["true_max_rotation_deg"] < 0.6 * without["true_max_rotation_deg"]  # 0.45x
+    assert fed["true_max_rotation_deg"] < 0.06
     assert true_cross(fed) < 1.5 * true_cross(without)  # the line no worse for it
