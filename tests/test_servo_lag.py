@@ -184,3 +184,17 @@ def test_the_command_writes_a_guide_config_with_the_lags(capsys, tmp_path) -> No
     base = load(GuideConfig, ROOT / "configs" / "guide.toml")
     assert guide.model_dump(exclude={"hold"}) == base.model_dump(exclude={"hold"})  # the rest kept
     assert (run / "report.json").exists() and (run / "report.txt").exists()
+
+
+def test_a_robot_that_does_not_report_its_command_is_refused_in_one_line() -> None:
+    from hgcli.calibration.errors import CalibrationError
+    from hgcli.calibration.servolag import LagProbe, LagSettings
+    from hgcli.plugin_api import RobotState
+
+    q = np.zeros(7)
+    probe = LagProbe(7, 0.001, LagSettings())
+    with pytest.raises(CalibrationError, match="q_commanded") as info:
+        probe.start(RobotState(0.0, q, q, q), None, None)  # type: ignore[arg-type]
+    assert "\n" not in str(info.value)
+    probe.start(RobotState(0.0, q, q, q, q_commanded=q), None, None)  # type: ignore[arg-type]
+    assert probe.finished is None  # negative control: with it, the probe starts
