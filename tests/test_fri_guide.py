@@ -53,7 +53,9 @@ def test_the_controller_ending_the_overlay_ends_the_guide_run_cleanly(tmp_path: 
     assert re.fullmatch(r"robot: controller left COMMANDING_ACTIVE for MONITORING_READY "
                         r"\(quality (GOOD|EXCELLENT)\): the overlay has ended", summary["reason"])
     rec = read_recording(tmp_path / "recording.csv")
-    assert len(rec) == summary["ticks"] and 150 <= summary["ticks"] <= 205
+    # 1 s of overlay at a 5 ms send period: 200 cycles; 195-200 answered on a quiet machine,
+    # 140 at load 5 (the client misses the cycles it is late for): the run lasted the overlay
+    assert len(rec) == summary["ticks"] and 100 <= summary["ticks"] <= 205
     assert json.loads((tmp_path / "summary.json").read_text())["ticks"] == summary["ticks"]
     assert summary["path_length_mm"] < 1.0  # hands off: it held still
     robot = summary["status"]["robot"]

@@ -65,13 +65,14 @@ class Client:
         start = time.perf_counter()
         queue: list[tuple[float, bytes]] = []
         n = 0
+        address = sim.address  # once: the simulator closes its socket when it is done
         try:
             while time.perf_counter() - start < timeout_s:
                 if until(sim):
                     return True
                 now = time.perf_counter()
                 for _, data in [x for x in queue if x[0] <= now]:
-                    self.sock.sendto(data, sim.address)
+                    self.sock.sendto(data, address)
                 queue = [x for x in queue if x[0] > now]
                 try:
                     data, _ = self.sock.recvfrom(2048)

@@ -56,6 +56,7 @@ class SimLink:
         self.delay_ns = int(delay_ms * 1e6)
         self.reorder = reorder
         self._sock: socket.socket | None = None
+        self._address: tuple[str, int] = ("", 0)  # as bound by open()
         self._stamped = False
         self._buf = bytearray(65536)
         self._sent_seq = np.full(_RING, -1, dtype=np.int64)
@@ -82,20 +83,23 @@ class SimLink:
                               f"{why}") from err
             sock.setblocking(False)
             self._stamped = enable_timestamps(sock)
+            host, port = sock.getsockname()[:2]
+            self._address = (host, port)
             self._sock = sock
         return self.address
 
     def close(self) -> None:
-        if self._sock is not None:
-            self._sock.close()
-            self._sock = None
+        sock, self._sock = self._sock, None  # no longer open before the descriptor goes
+        if sock is not None:
+            sock.close()
 
     @property
     def address(self) -> tuple[str, int]:
+        """The bound (host, port), as bound at :meth:`open` (no system call: a thread that
+        asks while another closes the link gets the address or "not open", never EBADF)."""
         if self._sock is None:
             raise HgError("fri-sim: socket not open")
-        host, port = self._sock.getsockname()[:2]
-        return host, port
+        return self._address
 
     # -- sending ---------------------------------------------------------------------------------
     def send_now(self, datagram: bytes) -> None:
