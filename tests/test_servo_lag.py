@@ -143,14 +143,15 @@ def test_a_stretch_ends_at_its_amplitude_at_its_speed(amplitude, speed) -> None:
     from hgcli.calibration.servolag import stretch
 
     period = 0.001
-    if round(amplitude / speed / period) < 200:  # cruising shorter than a ramp: refused
+    if round(amplitude / speed / period) < 201:  # cruising shorter than a ramp: refused
         with pytest.raises(ValueError, match="no constant-speed stretch"):
             stretch(amplitude, speed, 0.1, period)
         return
     x = stretch(amplitude, speed, 0.1, period)
     v = np.diff(np.concatenate([[0.0], x])) / period
-    assert x[-1] == pytest.approx(amplitude, rel=1e-12) and np.all(v > 0.0)
-    assert v.max() == pytest.approx(speed, rel=0.1)  # the cruise's speed, within a tick's rounding
+    assert abs(x[-1] - amplitude) <= speed * period and np.all(v > 0.0)  # within a tick's travel
+    assert v.max() == pytest.approx(speed, rel=1e-12)  # the cruise at exactly the speed
+    assert np.array_equal(stretch(-amplitude, speed, 0.1, period), -x)  # the other way
 
 
 def _cli(capsys, *args: str) -> tuple[int, str, str]:  # noqa: ANN001
@@ -198,3 +199,40 @@ def test_a_robot_that_does_not_report_its_command_is_refused_in_one_line() -> No
     assert "\n" not in str(info.value)
     probe.start(RobotState(0.0, q, q, q, q_commanded=q), None, None)  # type: ignore[arg-type]
     assert probe.finished is None  # negative control: with it, the probe starts
+
+
+@pytest.mark.parametrize("near_upper_limit", [False, True])
+def test_the_probe_measures_a_servo_that_lags_either_way(near_upper_limit: bool) -> None:
+    """The probe driven against a servo model that lags c tanh(v / v_s) + d v behind its
+    command and sags by a constant load: eq. (S5) on its half differences gives c and d back,
+    whether a joint moves out towards its upper limit or (no room there) its lower one. A
+    joint without room either way is refused."""
+    from hgcli.calibration.errors import CalibrationError
+    from hgcli.calibration.servolag import LagProbe, LagSettings
+    from hgcli.core.stiffness import servo_lag_fit
+    from hgcli.plugin_api import RobotState
+
+    n, dt = 2, 0.001
+    c, d, sag = np.array([2e-3, 5e-5]), np.array([0.016, 0.02]), np.array([1e-3, -2e-3])
+    settings = LagSettings()
+    q0 = np.zeros(n)
+    q_max = np.array([0.12, 1.0]) if near_upper_limit else np.ones(n)  # A1: 0.02 rad of room
+    probe = LagProbe(n, dt, settings, -np.ones(n), q_max)
+    zeros = np.zeros(n)
+    probe.start(RobotState(0.0, q0, zeros, zeros, q_commanded=q0), None, None)  # type: ignore[arg-type]
+    assert list(probe.sense) == ([-1.0, 1.0] if near_upper_limit else [1.0, 1.0])
+    previous = command = q0
+    while probe.finished is None:
+        v = (command - previous) / dt
+        q = command - c * np.tanh(v / settings.smoothing) - d * v - sag
+        state = RobotState(0.0, q, zeros, zeros, q_commanded=command)
+        previous, command = command, probe.step(state, None, None).q  # type: ignore[arg-type]
+        assert np.all(command <= q_max - LagProbe.LIMIT_MARGIN + 1e-12)
+    fc, fd = servo_lag_fit(np.array(settings.speeds), probe.lag(), settings.smoothing)
+    assert fc == pytest.approx(c, rel=1e-6) and fd == pytest.approx(d, rel=1e-6)
+    if near_upper_limit:  # negative control: the lag read with the wrong sense is not a lag
+        wrong = np.ones(n)
+        assert np.any((wrong * (probe.errors[:, :, 0] - probe.errors[:, :, 1]) / 2.0)[:, 0] < 0)
+        with pytest.raises(CalibrationError, match="A1 at 0.0 deg has no room"):
+            LagProbe(n, dt, settings, np.array([-0.12, -1.0]), q_max).start(
+                RobotState(0.0, q0, zeros, zeros, q_commanded=q0), None, None)  # type: ignore[arg-type]

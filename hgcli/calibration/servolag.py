@@ -7,7 +7,8 @@ control law cannot correct it from its measurements until the tool has turned; i
 forward instead, with the two numbers per joint this procedure identifies.
 
 With the tool mounted and free (not clamped), each joint in turn moves by ``amplitude`` out and
-back at each of the ``speeds``, the others held. During the middle of each constant-speed
+back at each of the ``speeds``, the others held (out towards the joint's upper limit, or its
+lower one where the upper has no room). During the middle of each constant-speed
 stretch the procedure averages the joint's servo error: the command the robot executes
 (``RobotState.q_commanded``) minus the motor position it reports. Out and back cover the same
 stretch of joint, so the load of the arm's weight is the same both ways: half the difference
@@ -77,14 +78,17 @@ class LagResult:
 
 
 def stretch(amplitude: float, speed: float, ramp_s: float, period: float) -> Array:
-    """The offsets [rad] of one move by ``amplitude`` at ``speed``, one per tick: the speed
-    ramps up and down linearly over ``ramp_s`` (a trapezoid), the last offset is the amplitude.
+    """The offsets [rad] of one move by about ``amplitude`` at ``speed``, one per tick: the
+    speed ramps up and down linearly over ``ramp_s`` (a trapezoid) and cruises at exactly
+    ``speed`` (the fit takes it as the joint's speed); the last offset is the amplitude within
+    one tick's travel (and has the amplitude's sign).
 
     Raises:
         ValueError: the move is too short to cruise at ``speed`` for at least ``ramp_s``.
     """
     ramp = max(1, round(ramp_s / period))
-    cruise = round(abs(amplitude) / speed / period) - ramp
+    # the two ramps travel as far as ramp + 1 ticks of cruise
+    cruise = round(abs(amplitude) / speed / period) - ramp - 1
     if cruise < ramp:
         raise ValueError(
             f"a move of {amplitude:g} rad at {speed:g} rad/s has no constant-speed stretch to "
@@ -92,19 +96,26 @@ def stretch(amplitude: float, speed: float, ramp_s: float, period: float) -> Arr
         )
     up = np.arange(1, ramp + 1) / ramp
     v = np.concatenate([up, np.ones(cruise), up[::-1]])
-    x = np.cumsum(v)
-    return amplitude * x / x[-1]
+    return np.copysign(speed * period, amplitude) * np.cumsum(v)
 
 
 class LagProbe:
     """A commander (:class:`hgcli.loop.Commander`) that moves each joint out and back at each
     speed and averages its servo error in the middle of each stretch."""
 
-    def __init__(self, n: int, period: float, settings: LagSettings) -> None:
+    #: [rad] how far from a joint's limit its move must stay
+    LIMIT_MARGIN = 0.1
+
+    def __init__(self, n: int, period: float, settings: LagSettings,
+                 q_min: Array | None = None, q_max: Array | None = None) -> None:  # fmt: skip
         self.n, self.period, self.settings = n, period, settings
+        self.q_min = np.full(n, -np.inf) if q_min is None else np.asarray(q_min, dtype=float)
+        self.q_max = np.full(n, np.inf) if q_max is None else np.asarray(q_max, dtype=float)
         self.phase = "the start"
         # errors[speed][joint] = [mean out, mean back]
         self.errors = np.full((len(settings.speeds), n, 2), np.nan)
+        #: per joint, +1 where it moves out towards its upper limit, -1 towards its lower one
+        self.sense = np.ones(n)
 
     def start(self, state: RobotState, kin: KinematicsSnapshot, sample: WrenchSample) -> None:
         if state.q_commanded is None:
@@ -114,14 +125,30 @@ class LagProbe:
             )
         self.q0 = np.array(state.q_commanded, dtype=float)
         s = self.settings
+        # out towards the limit that has room for the move (and a tick's travel more)
+        reach = s.amplitude + max(s.speeds) * self.period
+        room_up = self.q_max - self.LIMIT_MARGIN - self.q0
+        room_down = self.q0 - (self.q_min + self.LIMIT_MARGIN)
+        for i in range(self.n):
+            if room_up[i] < reach:
+                if room_down[i] < reach:
+                    raise CalibrationError(
+                        f"A{i + 1} at {np.degrees(self.q0[i]):.1f} deg has no room for a move "
+                        f"of {np.degrees(s.amplitude):.1f} deg within "
+                        f"{np.degrees(self.LIMIT_MARGIN):.1f} deg of its limits: start further "
+                        "from them"
+                    )
+                self.sense[i] = -1.0
         settle = max(1, round(s.settle_s / self.period))
         script = []  # (joint, speed index, direction 0 out / 1 back or None at rest, offsets)
         for i in range(self.n):
+            a = self.sense[i] * s.amplitude
             for k, v in enumerate(s.speeds):
-                out = stretch(s.amplitude, v, s.ramp_s, self.period)
-                held_out, held_back = np.full(settle, s.amplitude), np.zeros(settle)
+                out = stretch(a, v, s.ramp_s, self.period)
+                far = out[-1]
+                held_out, held_back = np.full(settle, far), np.zeros(settle)
                 script += [(i, k, 0, out), (i, k, None, held_out),
-                           (i, k, 1, s.amplitude - out), (i, k, None, held_back)]  # fmt: skip
+                           (i, k, 1, far - out), (i, k, None, held_back)]  # fmt: skip
         self._script = script[::-1]
         self._tick = 0
         self._samples: list[float] = []
@@ -147,6 +174,11 @@ class LagProbe:
                 self._samples = []
         return loop.Command(q)
 
+    def lag(self) -> Array:
+        """(speeds, joints): the half difference of the servo error at +v and at -v [rad], the
+        part that turns with the motion (the arm's weight loads both ways alike)."""
+        return self.sense * (self.errors[:, :, 0] - self.errors[:, :, 1]) / 2.0
+
     @property
     def finished(self) -> str | None:
         if hasattr(self, "_script") and not self._script:
@@ -163,8 +195,8 @@ def measure(robot: Any, source: Any, kinematics: Any, period: float,
         KeyboardInterrupt: Ctrl-C or SIGTERM; the robot holds its last command.
     """
     settings = settings or LagSettings()
-    n = robot.robot_model.limits.q_min.size
-    probe = LagProbe(n, period, settings)
+    limits = robot.robot_model.limits
+    probe = LagProbe(limits.q_min.size, period, settings, limits.q_min, limits.q_max)
     with loop.sigterm_stops():
         outcome = loop.run(robot, source, kinematics, probe)
     if outcome.interrupted:
@@ -175,8 +207,7 @@ def measure(robot: Any, source: Any, kinematics: Any, period: float,
             f"stopped at {probe.phase}: {reason}; the robot holds where it is and nothing was "
             "written"
         )
-    # out at +v minus back at -v, halved: the part of the error that turns with the motion
-    lag = (probe.errors[:, :, 0] - probe.errors[:, :, 1]) / 2.0
+    lag = probe.lag()
     speeds = np.asarray(settings.speeds, dtype=float)
     c, d = model.servo_lag_fit(speeds, lag, settings.smoothing)
     return LagResult(np.minimum(c, MAX_SERVO_COULOMB_LAG), np.minimum(d, MAX_SERVO_VELOCITY_LAG),
