@@ -252,7 +252,6 @@ def identify_on(
     """Open the plugins (the tool clamped: ``robot_options`` say how on a simulator), step the
     joints and identify their stiffness; the nominal stiffness is the guide config's, the
     control period [s] its rate unless given."""
-
     from hgcli import session
 
     def run(robot: RobotDriver, source: WrenchSource, kinematics: Kinematics,
