@@ -21,7 +21,7 @@ import traceback
 from collections.abc import Callable, Iterable
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
 
@@ -29,7 +29,6 @@ from pydantic import Field, field_validator, model_validator
 
 from hgcli import registry
 from hgcli.config import (
-    MAX_SERVO_STIFFNESS,
     GuideConfig,
     Strict,
     guide_config_path,
@@ -368,32 +367,27 @@ def _identified_stiffness(spec: RunSpec, guide: GuideConfig) -> dict[str, list[f
     """The ``[hold]`` overrides identified on this run's robot and seed: ``joint_stiffness``
     with the tool clamped (:mod:`hgcli.calibration.stiffness`), and where the set asks for
     them ``servo_stiffness`` from the same steps and the servo lags with the tool free
-    (:mod:`hgcli.calibration.servolag`); written to ``joint-stiffness.json`` in the run folder."""
+    (:mod:`hgcli.calibration.servolag`), each as `hg calibrate` writes it into a guide config;
+    written to ``identified.json`` in the run folder, with the joints' standard errors."""
     from hgcli import session
     from hgcli.calibration import stiffness
+    from hgcli.calibration.hold import Bench, rounded
 
-    clamp = merge_tables(spec.robot_options, spec.identify_stiffness.get("robot_options", {}))
-    result = stiffness.identify_on(
-        spec.robot, spec.wrench, session.load_tool(spec.tool), guide, clamp,
-        spec.wrench_options, spec.seed,
-    )
-    hold = {"joint_stiffness": [round(float(k), 1) for k in result.fit.stiffness]}
-    if spec.identify_stiffness.get("servo_stiffness", False):
-        hold["servo_stiffness"] = [
-            round(float(min(k, MAX_SERVO_STIFFNESS)), 1) for k in result.servo_stiffness
-        ]
-    if spec.identify_stiffness.get("servo_lag", False):
+    asked = spec.identify_stiffness
+    bench = Bench(spec.robot, spec.wrench, session.load_tool(spec.tool), spec.robot_options,
+                  spec.wrench_options, spec.seed)  # fmt: skip
+    clamped = replace(bench, robot_options=merge_tables(spec.robot_options,
+                                                        asked.get("robot_options", {})))
+    result = stiffness.identify_on(clamped, guide)
+    hold = stiffness.hold_values(result)
+    if not asked.get("servo_stiffness", False):
+        del hold["servo_stiffness"]
+    if asked.get("servo_lag", False):
         from hgcli.calibration import servolag
 
-        lag = servolag.identify_on(
-            spec.robot, spec.wrench, session.load_tool(spec.tool), guide, spec.robot_options,
-            spec.wrench_options, spec.seed,
-        )
-        hold["servo_lag_coulomb"] = [float(f"{c:.4e}") for c in lag.coulomb]
-        hold["servo_lag_velocity"] = [round(float(d), 6) for d in lag.velocity]
-    written = {**hold, "std": [round(float(k), 1) for k in result.fit.stiffness_std]}
-    (Path(spec.out) / "joint-stiffness.json").write_text(json.dumps(written) + "\n",
-                                                         encoding="utf-8")
+        hold |= servolag.hold_values(servolag.identify_on(bench, guide))
+    written = {**hold, "std": rounded(result.fit.stiffness_std)}
+    (Path(spec.out) / "identified.json").write_text(json.dumps(written) + "\n", encoding="utf-8")
     return hold
 
 

@@ -301,7 +301,7 @@ def test_identify_stiffness_passes_what_was_identified_to_the_guide(
     tmp_path: Path, monkeypatch  # noqa: ANN001
 ) -> None:
     """The identified joints' stiffness, and the servos' give where the set asks for it, reach
-    the run's guide config and its joint-stiffness.json; an unknown key of the table is an error
+    the run's guide config and its identified.json; an unknown key of the table is an error
     before any run."""
     from types import SimpleNamespace
 
@@ -326,7 +326,7 @@ def test_identify_stiffness_passes_what_was_identified_to_the_guide(
         out = tmp_path / f"servo-{servo}"
         run_one(_spec(tmp_path, out=str(out),
                       identify_stiffness={"robot_options": {}, "servo_stiffness": servo}))
-        written = json.loads((out / "joint-stiffness.json").read_text())
+        written = json.loads((out / "identified.json").read_text())
         assert written["joint_stiffness"] == list(joints)
         assert list(seen[-1].joint_stiffness) == list(joints)
         if servo:  # no give (inf) is written as the config's largest value
@@ -338,7 +338,7 @@ def test_identify_stiffness_passes_what_was_identified_to_the_guide(
     out = tmp_path / "lag"
     run_one(_spec(tmp_path, out=str(out), identify_stiffness={"robot_options": {},
                                                               "servo_lag": True}))  # fmt: skip
-    written = json.loads((out / "joint-stiffness.json").read_text())
+    written = json.loads((out / "identified.json").read_text())
     assert written["servo_lag_coulomb"] == [1.5e-3] * 7 == list(seen[-1].servo_lag_coulomb)
     assert written["servo_lag_velocity"] == [0.016] * 7 == list(seen[-1].servo_lag_velocity)
 

@@ -196,11 +196,13 @@ def test_the_servos_lag_is_identified_and_fed_forward(tmp_path: Path) -> None:
     without the lag (the negative control; the sweep worst-case, docs/control.md)."""
     from hgcli import api
     from hgcli.calibration import servolag, stiffness
-    from hgcli.config import MAX_SERVO_STIFFNESS, guide_config_path
+    from hgcli.calibration.hold import Bench
+    from hgcli.config import guide_config_path
 
     tool = session.load_tool("default")
     guide_cfg = session.load_guide_config(guide_config_path("ft"))
-    lag = servolag.identify_on("sim", "ft", tool, guide_cfg, REALISTIC, {}, seed=0)
+    bench = Bench("sim", "ft", tool, REALISTIC, {}, seed=0)
+    lag = servolag.identify_on(bench, guide_cfg)
     ctx = api.PluginContext(tool=tool, period=0.001, seed=0)
     robot = api.load_robot("sim", REALISTIC, ctx)
     with robot:
@@ -213,12 +215,9 @@ def test_the_servos_lag_is_identified_and_fed_forward(tmp_path: Path) -> None:
     assert np.all(np.abs(lag.coulomb[:4] - coulomb[:4]) < 1e-5)  # tiny on the stiff joints
     assert np.all(np.abs(lag.velocity / velocity - 1.0) < 0.1)  # measured < 4 %
 
-    clamped = {**REALISTIC, "twin": {"fixture": True}}
-    joints = stiffness.identify_on("sim", "ft", tool, guide_cfg, clamped, {}, seed=0)
-    hold = {"joint_stiffness": joints.fit.stiffness.tolist(),
-            "servo_stiffness": np.minimum(joints.servo_stiffness, MAX_SERVO_STIFFNESS).tolist()}
-    lagged = {**hold, "servo_lag_coulomb": lag.coulomb.tolist(),
-              "servo_lag_velocity": lag.velocity.tolist()}  # fmt: skip
+    clamped = Bench("sim", "ft", tool, {**REALISTIC, "twin": {"fixture": True}}, {}, seed=0)
+    hold = stiffness.hold_values(stiffness.identify_on(clamped, guide_cfg))
+    lagged = {**hold, **servolag.hold_values(lag)}
     fed, _ = guide(tmp_path / "fed", robot_options=REALISTIC, seed=0,
                    guide_overrides={"hold": lagged})  # fmt: skip
     assert fed["reason"] == "scenario complete"

@@ -21,25 +21,20 @@ config. Only the robot's own readings are used (no wrench, no model). docs/calib
 
 from __future__ import annotations
 
-import contextlib
-import datetime as _dt
-import json
-import tomllib
-from dataclasses import dataclass, field
-from pathlib import Path
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from hgcli import loop
-from hgcli.config import MAX_SERVO_COULOMB_LAG, MAX_SERVO_VELOCITY_LAG, GuideConfig, ToolConfig
+from hgcli.config import MAX_SERVO_COULOMB_LAG, MAX_SERVO_VELOCITY_LAG, GuideConfig
 from hgcli.core import stiffness as model
 from hgcli.core.snapshot import KinematicsSnapshot
 from hgcli.plugin_api import RobotState, WrenchSample
 
 from .errors import CalibrationError
-from .stiffness import _write_atomically, on_robot, with_hold_values
+from .hold import Bench, HoldRequest, Identified, hold_line, on_robot, rounded, write_identified
 
 Array = NDArray[np.float64]
 
@@ -214,36 +209,19 @@ def measure(robot: Any, source: Any, kinematics: Any, period: float,
                      speeds, lag, probe.q0)  # fmt: skip
 
 
-def identify_on(
-    robot_name: str,
-    wrench_name: str,
-    tool: ToolConfig,
-    guide: GuideConfig,
-    robot_options: dict[str, Any],
-    wrench_options: dict[str, Any],
-    seed: int = 0,
-    settings: LagSettings | None = None,
-    period: float | None = None,
-) -> LagResult:
-    """Open the plugins, move the joints and identify their servo lag; the control period [s]
-    is the guide config's rate unless given, the smoothing its ``servo_lag_smoothing``."""
-    from dataclasses import replace
-
+def identify_on(bench: Bench, guide: GuideConfig, settings: LagSettings | None = None) -> LagResult:
+    """Open the bench's plugins (the tool free), move the joints and identify their servo lag;
+    the smoothing is the guide config's ``servo_lag_smoothing``."""
     settings = replace(settings or LagSettings(), smoothing=guide.hold.servo_lag_smoothing)
-    return on_robot(robot_name, wrench_name, tool, guide, robot_options, wrench_options, seed,
-                    period, lambda robot, source, kinematics, dt: measure(
-                        robot, source, kinematics, dt, settings))  # fmt: skip
+    return on_robot(bench, guide, lambda robot, source, kinematics, period: measure(
+        robot, source, kinematics, period, settings))  # fmt: skip
 
 
-def hold_lines(result: LagResult) -> dict[str, str]:
-    """The ``[hold]`` lines of a guide config with the identified lags."""
-    how = "identified (hg calibrate --servo-lag)"
-    c = ", ".join(f"{x:.3e}" for x in result.coulomb)
-    d = ", ".join(f"{x:.5f}" for x in result.velocity)
-    return {
-        "servo_lag_coulomb": f"servo_lag_coulomb = [{c}]  # [rad], {how}",
-        "servo_lag_velocity": f"servo_lag_velocity = [{d}]  # [s], {how}",
-    }
+def hold_values(result: LagResult) -> dict[str, list[float]]:
+    """The ``[hold]`` values identified, as a guide config holds them: ``servo_lag_coulomb``
+    [rad] and ``servo_lag_velocity`` [s]."""
+    return {"servo_lag_coulomb": rounded(result.coulomb),
+            "servo_lag_velocity": rounded(result.velocity)}  # fmt: skip
 
 
 def report_text(result: LagResult) -> str:
@@ -260,55 +238,30 @@ def report_text(result: LagResult) -> str:
 
 
 @dataclass
-class LagRequest:
-    """Everything `hg calibrate --servo-lag` was asked (as :class:`StiffnessRequest`)."""
+class LagRequest(HoldRequest):
+    """Everything `hg calibrate --servo-lag` was asked (:class:`.hold.HoldRequest`)."""
 
-    robot: str
-    wrench: str
-    tool: ToolConfig
-    guide_path: Path
-    out: Path
-    output: Path | None = None
-    robot_options: dict[str, Any] = field(default_factory=dict)
-    wrench_options: dict[str, Any] = field(default_factory=dict)
-    seed: int = 0
     settings: LagSettings = field(default_factory=LagSettings)
-    period: float | None = None
 
 
 def run_servo_lag(req: LagRequest) -> str:
     """Identify the servo lags and write the guide config that feeds them forward; returns
     the report. Nothing is written unless the identification succeeded."""
-    from hgcli.config import load, validate
-    from hgcli.runlock import RunLock
 
-    guide = load(GuideConfig, req.guide_path)
-    made = not req.out.exists()
-    try:
-        with RunLock(req.out, "calibrate --servo-lag"):
-            result = identify_on(
-                req.robot, req.wrench, req.tool, guide, req.robot_options,
-                req.wrench_options, req.seed, req.settings, req.period,
-            )  # fmt: skip
-            stamp = _dt.datetime.now(_dt.UTC).replace(microsecond=0).isoformat()
-            table = report_text(result)
-            header = (f"{req.guide_path.name} with the servo lag identified by hg calibrate "
-                      f"--servo-lag\non {stamp}, robot {req.robot}:\n{table}")  # fmt: skip
-            text = with_hold_values(req.guide_path.read_text(encoding="utf-8"),
-                                    hold_lines(result), header)  # fmt: skip
-            validate(GuideConfig, tomllib.loads(text), "the identified guide config")
-            output = req.output or req.out / "guide.toml"
-            req.out.mkdir(parents=True, exist_ok=True)
-            (req.out / "report.txt").write_text(table + "\n", encoding="utf-8")
-            (req.out / "report.json").write_text(json.dumps({
-                "created": stamp, "robot": req.robot, "guide_config": str(req.guide_path),
+    def identify(guide: GuideConfig) -> Identified:
+        result = identify_on(req.bench, guide, req.settings)
+        how = "identified (hg calibrate --servo-lag)"
+        units = {"servo_lag_coulomb": "rad", "servo_lag_velocity": "s"}
+        return Identified(
+            what="the servo lag identified by hg calibrate --servo-lag",
+            table=report_text(result),
+            lines={key: hold_line(key, v, units[key], how)
+                   for key, v in hold_values(result).items()},  # fmt: skip
+            report={
                 "q_start": result.q_start.tolist(), "speeds": result.speeds.tolist(),
                 "lag": result.lag.tolist(), "servo_lag_coulomb": result.coulomb.tolist(),
                 "servo_lag_velocity": result.velocity.tolist(),
-            }, indent=2) + "\n", encoding="utf-8")  # fmt: skip
-            _write_atomically(output, text)
-    finally:
-        if made:
-            with contextlib.suppress(OSError):
-                req.out.rmdir()  # only when empty: a refused identification leaves no folder
-    return f"{table}\nwrote {output} (hg guide --config {output})"
+            },
+        )
+
+    return write_identified(req, "calibrate --servo-lag", identify)

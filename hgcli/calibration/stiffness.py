@@ -16,35 +16,22 @@ about a milliradian, from where it started).
 
 from __future__ import annotations
 
-import contextlib
-import datetime as _dt
-import json
 import math
-import os
-import tempfile
-import tomllib
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from hgcli import loop
-from hgcli.config import MAX_SERVO_STIFFNESS, GuideConfig, ToolConfig
+from hgcli.config import MAX_SERVO_STIFFNESS, GuideConfig
 from hgcli.core import stiffness as model
 from hgcli.core.snapshot import KinematicsSnapshot
 from hgcli.kinematics import Kinematics
-from hgcli.plugin_api import (
-    PluginContext,
-    RobotDriver,
-    RobotState,
-    WrenchSample,
-    WrenchSource,
-)
+from hgcli.plugin_api import RobotDriver, RobotState, WrenchSample, WrenchSource
 
 from .errors import CalibrationError
+from .hold import Bench, HoldRequest, Identified, hold_line, on_robot, rounded, write_identified
 
 Array = NDArray[np.float64]
 
@@ -239,19 +226,11 @@ def measure(
 
 
 def identify_on(
-    robot_name: str,
-    wrench_name: str,
-    tool: ToolConfig,
-    guide: GuideConfig,
-    robot_options: dict[str, Any],
-    wrench_options: dict[str, Any],
-    seed: int = 0,
-    settings: StiffnessSettings | None = None,
-    period: float | None = None,
+    bench: Bench, guide: GuideConfig, settings: StiffnessSettings | None = None
 ) -> StiffnessResult:
-    """Open the plugins (the tool clamped: ``robot_options`` say how on a simulator), step the
-    joints and identify their stiffness; the nominal stiffness is the guide config's, the
-    control period [s] its rate unless given."""
+    """Open the bench's plugins (the tool clamped: its ``robot_options`` say how on a
+    simulator), step the joints and identify their stiffness; the nominal stiffness is the
+    guide config's."""
     from hgcli import session
 
     def run(robot: RobotDriver, source: WrenchSource, kinematics: Kinematics,
@@ -259,79 +238,16 @@ def identify_on(
         nominal = session.joint_stiffness(guide, robot.robot_model.limits)
         return measure(robot, source, kinematics, nominal, period, settings)
 
-    return on_robot(robot_name, wrench_name, tool, guide, robot_options, wrench_options, seed,
-                    period, run)  # fmt: skip
+    return on_robot(bench, guide, run)
 
 
-def on_robot(
-    robot_name: str,
-    wrench_name: str,
-    tool: ToolConfig,
-    guide: GuideConfig,
-    robot_options: dict[str, Any],
-    wrench_options: dict[str, Any],
-    seed: int,
-    period: float | None,
-    run: Any,
-) -> Any:
-    """Open the robot and wrench plugins (the heap collected before), ``run(robot, source,
-    kinematics, period)`` on them, close them, and return its result with the robot's joint
-    names set (``result.joint_names``); the control period [s] is the guide config's rate
-    unless given."""
-    from hgcli import session
-
-    period = 1.0 / guide.rate_hz if period is None else period
-    context = PluginContext(tool=tool, period=period, seed=seed)
-    plugins = session.make_plugins(robot_name, wrench_name, context, robot_options, wrench_options)
-    kinematics = session.make_kinematics(tool, plugins.robot.model_path)
-    with loop.frozen_heap(), plugins.robot, plugins.source:  # collected before the robot opens
-        result = run(plugins.robot, plugins.source, kinematics, context.period)
-        result.joint_names = tuple(plugins.robot.robot_model.joint_names)
-        return result
-
-
-def guide_config_text(base_text: str, result: StiffnessResult, header: str) -> str:
-    """A guide config: ``base_text`` (a guide config's TOML, comments kept) with ``[hold]
-    joint_stiffness`` and ``servo_stiffness`` set to the identified values, and ``header``
-    (comment lines) on top."""
-    how = "identified (hg calibrate --joint-stiffness)"
-    joints = ", ".join(f"{k:.1f}" for k in result.fit.stiffness)
-    servos = ", ".join(f"{min(k, MAX_SERVO_STIFFNESS):.1f}" for k in result.servo_stiffness)
-    return with_hold_values(base_text, {
-        "joint_stiffness": f"joint_stiffness = [{joints}]  # [N·m/rad], {how}",
-        "servo_stiffness": f"servo_stiffness = [{servos}]  # [N·m/rad], {how}",
-    }, header)  # fmt: skip
-
-
-def with_hold_values(base_text: str, lines: dict[str, str], header: str) -> str:
-    """``base_text`` (a guide config's TOML, comments kept) with the ``[hold]`` keys of
-    ``lines`` set to their lines (replaced where the table has them, added to it where not, a
-    table added where there is none), and ``header`` (comment lines) on top."""
-    table, written, out = None, set(), []
-
-    def rest_of_hold() -> list[str]:
-        todo = [line for key, line in lines.items() if key not in written]
-        written.update(lines)
-        return todo
-
-    for text in base_text.splitlines():
-        stripped = text.strip()
-        if stripped.startswith("[") and not stripped.startswith("[["):
-            if table == "hold":
-                out += rest_of_hold()
-            table = stripped[1:].split("]")[0].strip()
-        key = stripped.split("=")[0].strip()
-        if table == "hold" and key in lines:
-            out.append(lines[key])
-            written.add(key)
-            continue
-        out.append(text)
-    if table == "hold":
-        out += rest_of_hold()
-    elif len(written) < len(lines):
-        out += ["", "[hold]", *rest_of_hold()]
-    comments = [f"# {h}" if h else "#" for h in header.splitlines()]
-    return "\n".join(comments + out) + "\n"
+def hold_values(result: StiffnessResult) -> dict[str, list[float]]:
+    """The ``[hold]`` values identified, as a guide config holds them: ``joint_stiffness`` and
+    ``servo_stiffness`` (a servo without give as the config's largest value) [N·m/rad]."""
+    return {
+        "joint_stiffness": rounded(result.fit.stiffness),
+        "servo_stiffness": rounded(min(k, MAX_SERVO_STIFFNESS) for k in result.servo_stiffness),
+    }
 
 
 def report_text(result: StiffnessResult, joint_names: Sequence[str]) -> str:
@@ -354,27 +270,10 @@ def report_text(result: StiffnessResult, joint_names: Sequence[str]) -> str:
 
 
 @dataclass
-class StiffnessRequest:
-    """Everything `hg calibrate --joint-stiffness` was asked.
+class StiffnessRequest(HoldRequest):
+    """Everything `hg calibrate --joint-stiffness` was asked (:class:`.hold.HoldRequest`)."""
 
-    Attributes:
-        guide_path: the guide config the identified stiffness goes into (its other values are
-            copied, comments included).
-        output: the guide config to write (atomically); default ``out/guide.toml``.
-        out: the run folder for report.txt and report.json (created after a successful fit).
-    """
-
-    robot: str
-    wrench: str
-    tool: ToolConfig
-    guide_path: Path
-    out: Path
-    output: Path | None = None
-    robot_options: dict[str, Any] = field(default_factory=dict)
-    wrench_options: dict[str, Any] = field(default_factory=dict)
-    seed: int = 0
     settings: StiffnessSettings = field(default_factory=StiffnessSettings)
-    period: float | None = None  # [s]; default the guide config's rate
 
 
 def run_stiffness(req: StiffnessRequest) -> str:
@@ -385,81 +284,29 @@ def run_stiffness(req: StiffnessRequest) -> str:
         NotClampedError, CalibrationError: the identification failed (nothing written).
         ConfigError: the guide config is invalid.
     """
-    from hgcli.config import load
 
-    guide = load(GuideConfig, req.guide_path)
-    made = not req.out.exists()
-    try:
-        return _run_stiffness(req, guide)
-    finally:
-        if made:
-            with contextlib.suppress(OSError):
-                req.out.rmdir()  # only when empty: a refused identification leaves no folder
-
-
-def _run_stiffness(req: StiffnessRequest, guide: GuideConfig) -> str:
-    from hgcli.config import validate
-    from hgcli.runlock import RunLock
-
-    with RunLock(req.out, "calibrate --joint-stiffness"):
-        result = identify_on(
-            req.robot,
-            req.wrench,
-            req.tool,
-            guide,
-            req.robot_options,
-            req.wrench_options,
-            req.seed,
-            req.settings,
-            req.period,
-        )
+    def identify(guide: GuideConfig) -> Identified:
+        result = identify_on(req.bench, guide, req.settings)
         names = result.joint_names or tuple(f"A{i + 1}" for i in range(result.nominal.size))
-        stamp = _dt.datetime.now(_dt.UTC).replace(microsecond=0).isoformat()
-        table = report_text(result, names)
-        header = (
-            f"{req.guide_path.name} with the joint stiffness identified by hg calibrate "
-            f"--joint-stiffness\non {stamp}, robot {req.robot}, tool clamped at q = "
-            f"[{', '.join(f'{v:.4f}' for v in result.q_clamped)}] rad:\n{table}"
+        how = "identified (hg calibrate --joint-stiffness)"
+        values = hold_values(result)
+        return Identified(
+            what="the joint stiffness identified by hg calibrate --joint-stiffness",
+            where=f", tool clamped at q = [{', '.join(f'{v:.4f}' for v in result.q_clamped)}] rad",
+            table=report_text(result, names),
+            lines={key: hold_line(key, v, "N·m/rad", how) for key, v in values.items()},
+            report={
+                "q_clamped": result.q_clamped.tolist(),
+                "step_rad": result.step_rad.tolist(),
+                "nominal": result.nominal.tolist(),
+                "joint_stiffness": result.fit.stiffness.round(1).tolist(),
+                "joint_stiffness_std": result.fit.stiffness_std.round(1).tolist(),
+                "servo_stiffness": [  # JSON has no inf: null for a servo without error
+                    None if np.isinf(k) else round(float(k), 1) for k in result.servo_stiffness
+                ],
+                "residual_rms_rad": result.fit.residual_rms,
+                "condition": result.fit.condition,
+            },
         )
-        text = guide_config_text(req.guide_path.read_text(encoding="utf-8"), result, header)
-        validate(GuideConfig, tomllib.loads(text), "the identified guide config")
-        output = req.output or req.out / "guide.toml"
-        req.out.mkdir(parents=True, exist_ok=True)
-        (req.out / "report.txt").write_text(table + "\n", encoding="utf-8")
-        (req.out / "report.json").write_text(
-            json.dumps(
-                {
-                    "created": stamp,
-                    "robot": req.robot,
-                    "guide_config": str(req.guide_path),
-                    "q_clamped": result.q_clamped.tolist(),
-                    "step_rad": result.step_rad.tolist(),
-                    "nominal": result.nominal.tolist(),
-                    "joint_stiffness": result.fit.stiffness.round(1).tolist(),
-                    "joint_stiffness_std": result.fit.stiffness_std.round(1).tolist(),
-                    "servo_stiffness": [  # JSON has no inf: null for a servo without error
-                        None if np.isinf(k) else round(float(k), 1)
-                        for k in result.servo_stiffness
-                    ],
-                    "residual_rms_rad": result.fit.residual_rms,
-                    "condition": result.fit.condition,
-                },
-                indent=2,
-            )
-            + "\n",
-            encoding="utf-8",
-        )
-        _write_atomically(output, text)
-    return f"{table}\nwrote {output} (hg guide --config {output})"
 
-
-def _write_atomically(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    return write_identified(req, "calibrate --joint-stiffness", identify)

@@ -8,7 +8,6 @@ datagram over with its arrival time (kernel time stamps where available). Waitin
 
 from __future__ import annotations
 
-import errno
 import logging
 import select
 import socket
@@ -16,7 +15,7 @@ import time
 from collections.abc import Callable
 
 import numpy as np
-from hg_iiwa.transport import enable_timestamps, receive_stamped
+from hg_iiwa.transport import BindError, bind_udp, receive_stamped
 
 from hgcli.api import HgError
 
@@ -72,19 +71,11 @@ class SimLink:
             HgError: the port is in use or the address is not local.
         """
         if self._sock is None:
-            sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
             try:
-                sock.bind(self.local)
-            except OSError as err:
-                sock.close()
-                why = ("port in use" if err.errno == errno.EADDRINUSE
-                       else err.strerror or str(err))
-                raise HgError(f"fri-sim: cannot bind UDP {self.local[0]}:{self.local[1]}: "
-                              f"{why}") from err
+                sock, self._address, self._stamped = bind_udp(self.local)
+            except BindError as err:
+                raise HgError(f"fri-sim: {err}") from err
             sock.setblocking(False)
-            self._stamped = enable_timestamps(sock)
-            host, port = sock.getsockname()[:2]
-            self._address = (host, port)
             self._sock = sock
         return self.address
 

@@ -20,7 +20,7 @@ from hgcli.api import DriverError
 
 log = logging.getLogger(__name__)
 
-__all__ = ["Datagram", "UdpTransport", "enable_timestamps", "receive_stamped"]
+__all__ = ["Datagram", "UdpTransport", "bind_udp", "enable_timestamps", "receive_stamped"]
 
 _BUFFER = 65536  # larger than any datagram: an oversized one arrives whole and is counted
 #: SO_TIMESTAMPNS (Linux: 35; Python does not export it): the kernel stamps each datagram's
@@ -55,6 +55,37 @@ def enable_timestamps(sock: socket.socket) -> bool:
     except OSError:
         return False
     return True
+
+
+class BindError(OSError):
+    """A UDP port could not be bound; ``why`` says why in one phrase."""
+
+    def __init__(self, local: tuple[str, int], why: str) -> None:
+        super().__init__(f"cannot bind UDP {local[0]}:{local[1]}: {why}")
+        self.why = why
+
+
+def bind_udp(local: tuple[str, int]) -> tuple[socket.socket, tuple[str, int], bool]:
+    """A UDP socket bound to ``local``: (the socket, the bound (host, port), whether the
+    kernel stamps each datagram's arrival (:func:`enable_timestamps`)).
+
+    Raises:
+        BindError: the port is in use, or the address is not one of this computer's.
+    """
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        sock.bind(local)
+    except OSError as err:
+        sock.close()
+        if err.errno == errno.EADDRINUSE:
+            why = "port in use (another FRI client or simulator?)"
+        elif err.errno == errno.EADDRNOTAVAIL:
+            why = "not an address of this computer"
+        else:
+            why = err.strerror or str(err)
+        raise BindError(local, why) from err
+    host, port = sock.getsockname()[:2]
+    return sock, (host, port), enable_timestamps(sock)
 
 
 def receive_stamped(sock: socket.socket, buf: bytearray, stamped: bool
@@ -98,6 +129,7 @@ class UdpTransport:
         self.foreign = 0
         self.last_foreign: tuple[str, int] | None = None
         self._sock: socket.socket | None = None
+        self._address: tuple[str, int] = ("", 0)  # as bound by open()
         self._stamped = False
         self._buf = bytearray(_BUFFER)
         self._view = memoryview(self._buf)
@@ -111,35 +143,27 @@ class UdpTransport:
         """
         if self._sock is not None:
             return self.address
-        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
-            sock.bind(self.local)
-        except OSError as err:
-            sock.close()
+            sock, self._address, self._stamped = bind_udp(self.local)
+        except BindError as err:
             host, port = self.local
-            if err.errno == errno.EADDRINUSE:
-                why = "port in use (another FRI client or simulator?)"
-            elif err.errno == errno.EADDRNOTAVAIL:
-                why = "not an address of this computer"
-            else:
-                why = err.strerror or str(err)
-            raise DriverError(f"cannot bind UDP {host}:{port} for FRI: {why}") from err
+            raise DriverError(f"cannot bind UDP {host}:{port} for FRI: {err.why}") from err
         self._sock = sock
-        self._stamped = enable_timestamps(sock)
         return self.address
 
     def close(self) -> None:
-        if self._sock is not None:
-            self._sock.close()
-            self._sock = None
+        sock, self._sock = self._sock, None  # no longer open before the descriptor goes
+        if sock is not None:
+            sock.close()
 
     @property
     def address(self) -> tuple[str, int]:
-        """The bound local (host, port)."""
+        """The bound local (host, port), as bound at :meth:`open` (no system call: a thread
+        that asks while another closes the socket gets the address or "not open", never
+        EBADF)."""
         if self._sock is None:
             raise DriverError("FRI socket is not open")
-        host, port = self._sock.getsockname()[:2]
-        return host, port
+        return self._address
 
     # -- datagrams --------------------------------------------------------------------------
     def receive(self, timeout_s: float) -> Datagram | None:
