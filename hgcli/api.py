@@ -24,7 +24,9 @@ What is here:
   (eq. (1)-(3) of the paper), and :class:`KinematicsSnapshot` (what a wrench source receives);
 - errors: :class:`HgError` and its subclasses a plugin raises;
 - :func:`load_robot` and :func:`load_wrench_source`: another installed plugin by name, through
-  the registry (a plugin never imports another plugin's modules).
+  the registry (a plugin never imports another plugin's modules);
+- :func:`compiled_kernel`: a compiled kernel of :mod:`hgcli.core.fused`, for a plugin whose
+  hot path has one, used where the run's engine is compiled (``PluginContext.engine``).
 """
 
 from __future__ import annotations
@@ -109,6 +111,7 @@ __all__ = [
     "WrenchSample",
     "WrenchSource",
     "WrenchSourceError",
+    "compiled_kernel",
     "cross",
     "exp_so3",
     "load_config",
@@ -147,3 +150,19 @@ def load_wrench_source(name: str, options: dict[str, Any], context: PluginContex
 
     cls = registry.load("wrench", name)
     return cls.from_options(options, context)  # type: ignore[no-any-return]
+
+
+def compiled_kernel(name: str) -> Any:
+    """The kernel ``name`` of :mod:`hgcli.core.fused`, compiled (loaded from the disk cache,
+    compiled into it first once per machine), called with the plain function's arguments:
+    float64 arrays of its dimensions, which it does not check. Imports numba: call it only
+    where ``PluginContext.engine`` is ``"compiled"``. What it offers: ``joint_torque_kernel``
+    (the `joint-torque` source's estimate).
+
+    Raises:
+        KeyError: no such kernel.
+    """
+    from hgcli import compiled
+
+    kernels = {"joint_torque_kernel": compiled.joint_torque_kernel}
+    return kernels[name]()

@@ -269,6 +269,21 @@ def _warm_up(k: Kernels, n: int = 7) -> None:
     k.tick_kernel(fused.TICK_STEP, P, S, W, K, eye, J, eye, eye, out)
 
 
+def joint_torque_kernel() -> Any:
+    """``fused.joint_torque_kernel`` compiled, with its own arguments, run through
+    ``tick_kernel``'s entry point (the machine code the control law loads: nothing more to
+    load for it)."""
+    entry = kernels().entry_point("tick_kernel")
+    what = fused.TICK_JOINT_TORQUE
+
+    def joint_torque(P: np.ndarray, J: np.ndarray, tau: np.ndarray, R_s: np.ndarray,
+                     p_tcp: np.ndarray, p_s: np.ndarray, B: np.ndarray, W: np.ndarray,
+                     out: np.ndarray) -> bool:  # fmt: skip
+        return entry(what, P, tau, p_tcp, p_s, R_s, J, B, W, out)
+
+    return joint_torque
+
+
 def fused_step(params: ControlParams) -> fused.FusedStep | None:
     """A compiled :func:`controller.step` for ``params``, or None where the kernels do not
     cover them (``fused.compiles``: fewer than 6 joints); the caller then runs numpy."""

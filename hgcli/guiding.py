@@ -86,6 +86,7 @@ def _run_guide(req: GuideRequest) -> dict[str, Any]:
         seed=req.seed,
         scenario=req.scenario,
         output_dir=req.out,
+        engine=req.guide.engine,
     )
     plugins = session.make_plugins(
         req.robot, req.wrench, context, req.robot_options, req.wrench_options

@@ -48,6 +48,9 @@ class PluginContext:
         scenario: a scenario file for a simulated operator (sim only), or None.
         output_dir: the run's output folder, or None.
         extras: free-form values a command passes to its plugins.
+        engine: the control step's engine, ``"compiled"`` or ``"numpy"`` (the guide config's
+            ``engine``): a plugin with a compiled form of its hot path
+            (:func:`hgcli.api.compiled_kernel`) uses it where ``"compiled"``.
     """
 
     tool: ToolConfig
@@ -56,6 +59,7 @@ class PluginContext:
     scenario: Path | None = None
     output_dir: Path | None = None
     extras: dict[str, Any] = field(default_factory=dict)
+    engine: str = "numpy"
 
 
 class Truth(NamedTuple):

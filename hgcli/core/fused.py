@@ -113,6 +113,7 @@ __all__ = [
     "ENTRY_POINTS",
     "KERNELS",
     "FusedStep",
+    "joint_torque_kernel",
     "compiles",
     "pack_kinematics",
     "pack_params",
@@ -1187,21 +1188,94 @@ def step_measured_kernel(P: Array, S: Array, W: Array, K: Array, T_flange_cmd: A
     )  # fmt: skip
 
 
+# -- the `joint-torque` wrench source ---------------------------------------------------------
+# Its parameters, JT[...]: the singular value cutoff, the low-pass's step, whether the filter
+# holds a value (0 / 1), then the joints' torque offsets (n).
+JT_CUTOFF = 0
+JT_ALPHA = 1
+JT_STARTED = 2
+JT_BIAS = 3
+
+
+def joint_torque_kernel(P: Array, J: Array, tau: Array, R_s: Array, p_tcp: Array, p_s: Array,
+                        B: Array, W: Array, out: Array) -> bool:  # fmt: skip
+    """The `joint-torque` source's estimate, filtered in place into ``out`` (the sensor frame,
+    moment about the sensor origin): ``JointTorqueWrenchSource.read`` of
+    ``plugins/hg_jointtorque``, whose numpy is its specification. False, and nothing changed,
+    where a torque is not finite.
+
+    w = (J^T)^+ (tau - bias) with the singular values at or below the cutoff dropped: with
+    one-sided Jacobi on A = J^T (:func:`_jacobi`: A W = B, B's columns orthogonal of norms
+    sigma), A^+ = W diag(1 / sigma^2) B^T. Then the moment is moved from the TCP to the sensor
+    origin, both vectors into the sensor frame, and the first-order low-pass applied
+    (``out`` = w on the first call, ``JT_STARTED`` then set). ``B`` (n x 6) and ``W`` (6 x 6)
+    are scratch.
+    """
+    n = J.shape[1]
+    for i in range(n):
+        if not math.isfinite(tau[i]):
+            return False
+    sig = np.empty(6)
+    _jacobi(J, B, W, sig)
+    y = np.empty(6)
+    for c in range(6):
+        y[c] = 0.0
+        if sig[c] > P[JT_CUTOFF]:
+            acc = 0.0
+            for i in range(n):
+                acc += B[i, c] * (tau[i] - P[JT_BIAS + i])
+            y[c] = acc / (sig[c] * sig[c])
+    w = np.empty(6)
+    for r in range(6):
+        acc = 0.0
+        for c in range(6):
+            acc += W[r, c] * y[c]
+        w[r] = acc
+    d = np.empty(3)
+    for i in range(3):
+        d[i] = p_tcp[i] - p_s[i]
+    m = np.empty(3)
+    _cross(d, w[:3], m)
+    for i in range(3):
+        m[i] += w[3 + i]
+    ws = np.empty(6)
+    _matTvec(R_s, w[:3], ws[:3])
+    _matTvec(R_s, m, ws[3:])
+    if P[JT_STARTED] == 0.0:
+        for i in range(6):
+            out[i] = ws[i]
+        P[JT_STARTED] = 1.0
+    else:
+        a = P[JT_ALPHA]
+        for i in range(6):
+            out[i] = out[i] + a * (ws[i] - out[i])
+    return True
+
+
 TICK_MEASURED = 0  # tick_kernel's ``what``: measured_kernel
 TICK_STEP = 1  # step_measured_kernel
+TICK_JOINT_TORQUE = 2  # joint_torque_kernel
 
 
 def tick_kernel(what: int, P: Array, S: Array, W: Array, K: Array, T_flange: Array,
                 J_flange: Array, T_flange_tcp: Array, T_flange_sensor: Array,
-                out: Array) -> None:  # fmt: skip
-    """The loop's two kernels behind one entry point (one machine code to load before a run):
+                out: Array) -> bool:  # fmt: skip
+    """The loop's kernels behind one entry point (one machine code to load before a run):
     ``what`` :data:`TICK_MEASURED`, :func:`measured_kernel` into ``K`` (at the measured
     joints' flange pose and Jacobian); :data:`TICK_STEP`, :func:`step_measured_kernel` into
-    ``out`` (at the command's). The arguments the one does not read are passed unread."""
+    ``out`` (at the command's); :data:`TICK_JOINT_TORQUE`, the `joint-torque` source's
+    :func:`joint_torque_kernel` with its arguments (P, J, tau, R_s, p_tcp, p_s, B, W, out) in
+    the slots (P, J_flange, S, T_flange, W, K, T_flange_tcp, T_flange_sensor, out), its
+    result returned (the others return True). The arguments one does not read are passed
+    unread."""
     if what == 0:
         measured_kernel(T_flange, J_flange, T_flange_tcp, T_flange_sensor, K)
-    else:
+    elif what == 1:
         step_measured_kernel(P, S, W, K, T_flange, J_flange, T_flange_tcp, out)
+    else:
+        return joint_torque_kernel(P, J_flange, S, T_flange, W, K, T_flange_tcp,
+                                   T_flange_sensor, out)  # fmt: skip
+    return True
 
 
 #: The functions a caller of the kernels calls (the others are called by them).
@@ -1263,8 +1337,13 @@ KERNELS = (
         " float64[:, :], float64[:])",
     ),
     (
+        "joint_torque_kernel",
+        "boolean(float64[:], float64[:, :], float64[:], float64[:, :], float64[:], float64[:],"
+        " float64[:, :], float64[:, :], float64[:])",
+    ),
+    (
         "tick_kernel",
-        "void(int64, float64[:], float64[:], float64[:], float64[:], float64[:, :],"
+        "boolean(int64, float64[:], float64[:], float64[:], float64[:], float64[:, :],"
         " float64[:, :], float64[:, :], float64[:, :], float64[:])",
     ),
 )

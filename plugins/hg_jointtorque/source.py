@@ -13,6 +13,11 @@ weight its own model gets wrong (a few per cent of the gravity torque), seen at 
 and 0.5-1 N·m. ``hg calibrate --wrench joint-torque`` identifies one offset per joint with the
 tool mounted (``joint_torque_bias`` in the tool file, the joint-space model of
 ``docs/calibration.md``), and this source subtracts it before the pseudo-inverse.
+
+With the compiled engine (``PluginContext.engine``) the estimate runs as one compiled kernel,
+``joint_torque_kernel`` of :mod:`hgcli.core.fused` (about a hundredth of the numpy's Python
+overhead, docs/performance.md); the numpy of :meth:`JointTorqueWrenchSource.read` is its
+specification, and ``tests/test_jointtorque_fast.py`` compares the two.
 """
 
 from __future__ import annotations
@@ -33,6 +38,7 @@ from hgcli.api import (
     Wrench,
     WrenchSample,
     WrenchSource,
+    compiled_kernel,
     cross,
 )
 
@@ -66,6 +72,7 @@ class JointTorqueWrenchSource(WrenchSource):
         self._filtered: np.ndarray | None = None
         bias = context.tool.joint_torque_bias
         self.bias = None if bias is None else np.asarray(bias, dtype=float)
+        self.compiled = context.engine == "compiled"
 
     def bind(self, robot: RobotDriver) -> None:
         super().bind(robot)
@@ -74,10 +81,24 @@ class JointTorqueWrenchSource(WrenchSource):
             raise ConfigError("tool file", [
                 f"joint_torque_bias: {self.bias.size} values for a robot of {n} joints "
                 "(calibrated on another robot?): run hg calibrate --wrench joint-torque"])
+        if self.compiled:
+            self._kernel = compiled_kernel("joint_torque_kernel")
+            self._P = np.zeros(3 + n)
+            self._P[0], self._P[1] = self.cfg.sigma_cutoff, self._alpha  # fused.JT_* layout
+            if self.bias is not None:
+                self._P[3:] = self.bias
+            self._B, self._W = np.empty((n, 6)), np.empty((6, 6))
+            self._out = np.zeros(6)
 
     def read(self, state: RobotState, kin: KinematicsSnapshot) -> WrenchSample:
         tau = np.asarray(state.tau_external, dtype=float)
-        if not np.all(np.isfinite(tau)):
+        if self.compiled:
+            out = self._out
+            if not self._kernel(self._P, kin.J_base_tcp, tau, kin.R_base_sensor,
+                                kin.p_base_tcp, kin.p_base_sensor, self._B, self._W, out):
+                raise NonFiniteSampleError("external joint torque", tau.tolist())
+            return WrenchSample(Wrench(out[:3].copy(), out[3:].copy()), state.time)
+        if not np.isfinite(tau).all():
             raise NonFiniteSampleError("external joint torque", tau.tolist())
         if self.bias is not None:
             tau = tau - self.bias
