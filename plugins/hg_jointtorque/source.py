@@ -15,8 +15,8 @@ tool mounted (``joint_torque_bias`` in the tool file, the joint-space model of
 ``docs/calibration.md``), and this source subtracts it before the pseudo-inverse.
 
 With the compiled engine (``PluginContext.engine``) the estimate runs as one compiled kernel,
-``joint_torque_kernel`` of :mod:`hgcli.core.fused` (about a hundredth of the numpy's Python
-overhead, docs/performance.md); the numpy of :meth:`JointTorqueWrenchSource.read` is its
+``joint_torque_kernel`` of :mod:`hgcli.core.fused` (7-9 against 55-66 µs a read here,
+docs/performance.md); the numpy of :meth:`JointTorqueWrenchSource.read` is its
 specification, and ``tests/test_jointtorque_fast.py`` compares the two.
 """
 
