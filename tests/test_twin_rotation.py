@@ -72,6 +72,36 @@ def test_a_push_three_centimetres_off_the_grip_does_not_tilt_the_tool(tmp_path: 
     assert _true_rotation_deg(before).max() > 0.4
 
 
+def test_with_the_arm_identified_a_push_off_the_grip_turns_the_tool_under_the_goal(
+    tmp_path: Path,
+) -> None:
+    """The twin's joints and servos identified with the tool clamped (`hg calibrate
+    --joint-stiffness`), then its servos' lags with the tool free (`--servo-lag`), on seed 0's
+    own twin: the hand 3 cm off the grip turns the tool less than the 0.05 deg goal (measured
+    0.036 deg; seeds 0-4: 0.027-0.036 deg, docs/control.md). Negative control: the same
+    identified arm without the lag fed forward turns it more than the goal."""
+    from hgcli import session
+    from hgcli.calibration import servolag, stiffness
+    from hgcli.calibration.hold import Bench
+    from hgcli.config import guide_config_path
+
+    tool = session.load_tool("default")
+    guide_cfg = session.load_guide_config(guide_config_path("ft"))
+    clamped = Bench("sim", "ft", tool, {**REALISTIC, "twin": {"fixture": True}}, {}, seed=0)
+    hold = stiffness.hold_values(stiffness.identify_on(clamped, guide_cfg))
+    lags = servolag.hold_values(servolag.identify_on(Bench("sim", "ft", tool, REALISTIC),
+                                                     guide_cfg))  # fmt: skip
+    scenario = _scenario(tmp_path, "paper", {}, HAND.format(offset=0.03))
+    summary, rec = guide(tmp_path / "identified", scenario=scenario, robot_options=REALISTIC,
+                         guide_overrides={"hold": {**hold, **lags}})  # fmt: skip
+    assert summary["reason"] == "scenario complete"
+    rotation = _true_rotation_deg(rec).max()
+    assert rotation < 0.05, rotation  # measured 0.036 deg
+    _, without = guide(tmp_path / "no-lag", scenario=scenario, robot_options=REALISTIC,
+                       guide_overrides={"hold": hold})  # fmt: skip
+    assert _true_rotation_deg(without).max() > 0.05  # measured 0.078 deg
+
+
 def _rotation_start_s(rec: Recording, level: float) -> tuple[float, float]:
     """When the true hand moment first reaches ``level`` [N·m], and when the tool has turned
     by 0.5 deg [s]: a deliberate rotation, not the elastic give of the wrist (under 0.07 deg)."""
