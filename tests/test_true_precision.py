@@ -107,6 +107,27 @@ def test_the_hold_is_stable_across_servo_bandwidth_and_delay(
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize(("angular", "bandwidth", "delay"),
+                         [(None, 10.0, 3), (None, 50.0, 1), (50.0, 10.0, 3)])
+def test_the_shipped_angular_hold_is_stable_and_more_rings(
+    tmp_path: Path, angular: float | None, bandwidth: float, delay: int
+) -> None:
+    """The guide config's angular hold gain (20 /s) hands off at the worst corner (a 10 Hz
+    servo, 3 cycles of delay: measured 0.0057 mm) and at a 50 Hz servo; the negative control,
+    50 /s at the worst corner, rings (measured 1.25 mm; 40 /s: 0.025 mm)."""
+    twin = {"servo_bandwidth_hz": bandwidth, "delay_cycles": delay}
+    hold = {} if angular is None else {"hold": {"gain_angular": angular}}
+    summary, rec = guide(tmp_path, scenario="hands-off", duration=3.0,
+                         robot_options={**REALISTIC, "twin": twin}, guide_overrides=hold)
+    assert rec.meta["guide"]["hold"]["gain_angular"] == (angular or 20.0)
+    motion = np.abs(rec.true_tcp_position - rec.true_tcp_position[0]).max()
+    if angular is None:
+        assert motion < 0.02e-3
+    else:
+        assert motion > 0.5e-3
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize("bandwidth", [10.0, 50.0])
 def test_the_hold_with_the_servo_lag_fed_forward_is_stable(
     tmp_path: Path, bandwidth: float
