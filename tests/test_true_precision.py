@@ -78,8 +78,8 @@ def test_paper_push_is_precise_by_the_truth(tmp_path: Path) -> None:
     summary, _ = guide(tmp_path / "now", robot_options=REALISTIC)
     assert summary["reason"] == "scenario complete"
     assert summary["truth"] is True
-    assert true_cross(summary) < 0.25  # measured 0.112 mm
-    assert summary["true_max_rotation_deg"] < 0.15  # measured 0.062 deg
+    assert true_cross(summary) < 0.25  # measured 0.121 mm
+    assert summary["true_max_rotation_deg"] < 0.15  # measured 0.064 deg
     before, _ = guide(tmp_path / "before", robot_options=REALISTIC, guide_overrides=BEFORE)
     assert true_cross(before) > 0.3  # negative control: measured 0.377 mm
 
@@ -151,7 +151,7 @@ def test_the_hold_with_the_servo_lag_fed_forward_is_stable(
 @pytest.mark.slow
 def test_a_hold_gain_beyond_the_margin_rings(tmp_path: Path) -> None:
     """Negative control of the stability test: at 30 /s the link-side loop rings up under the
-    paper push (measured 2.7 mm true; 20 /s: 0.12 mm, the shipped 10 /s: 0.11 mm)."""
+    paper push (measured 2.7 mm true; 20 /s: 0.12 mm, 10 /s: 0.11 mm)."""
     summary, _ = guide(tmp_path, robot_options=REALISTIC,
                        guide_overrides={"hold": {"gain_linear": 30.0, "gain_angular": 30.0}})
     assert true_cross(summary) > 0.5
@@ -213,8 +213,9 @@ def test_the_servos_lag_is_identified_and_fed_forward(tmp_path: Path) -> None:
     (16 ms). ``hg calibrate --servo-lag`` (eq. (S5)) identifies both from the robot's own
     readings; fed forward (eq. (S4)) on top of the identified joints and servos, seed 0's paper
     push turns the tool less. Measured: the wrist's Coulomb lags within 2.4 % of the twin's
-    (A5-A7), the velocity lags within 4 %; true orientation change 0.035 deg against 0.077 deg
-    without the lag (the negative control; the sweep worst-case, docs/control.md)."""
+    (A5-A7), the velocity lags within 4 %; true orientation change 0.031 deg against 0.060 deg
+    without the lag (the negative control; at the angular gain of 10 /s 0.035 against 0.077;
+    the sweep worst-case, docs/control.md)."""
     from hgcli import api
     from hgcli.calibration import servolag, stiffness
     from hgcli.calibration.hold import Bench
@@ -244,6 +245,6 @@ def test_the_servos_lag_is_identified_and_fed_forward(tmp_path: Path) -> None:
     assert fed["reason"] == "scenario complete"
     without, _ = guide(tmp_path / "without", robot_options=REALISTIC, seed=0,
                        guide_overrides={"hold": hold})  # fmt: skip
-    assert fed["true_max_rotation_deg"] < 0.6 * without["true_max_rotation_deg"]  # 0.45x
+    assert fed["true_max_rotation_deg"] < 0.6 * without["true_max_rotation_deg"]  # 0.51x
     assert fed["true_max_rotation_deg"] < 0.06
     assert true_cross(fed) < 1.5 * true_cross(without)  # the line no worse for it

@@ -60,9 +60,9 @@ def test_a_push_three_centimetres_off_the_grip_does_not_tilt_the_tool(tmp_path: 
     summary, rec = guide(tmp_path / "now", scenario=scenario, robot_options=REALISTIC)
     assert summary["reason"] == "scenario complete"
     rotation = _true_rotation_deg(rec).max()
-    assert rotation < 0.15, rotation  # measured 0.085 deg (the target, 0.05 deg, is not met)
+    assert rotation < 0.15, rotation  # measured 0.066 deg (0.05 deg needs identification, below)
     # Negative control: the paper's fixed rotation dead-band reads the 0.45 N·m of the
-    # off-centre push as a twist (measured 0.82 deg).
+    # off-centre push as a twist (measured 0.81 deg).
     _, before = guide(
         tmp_path / "fixed",
         scenario=scenario,
@@ -78,8 +78,9 @@ def test_with_the_arm_identified_a_push_off_the_grip_turns_the_tool_under_the_go
     """The twin's joints and servos identified with the tool clamped (`hg calibrate
     --joint-stiffness`), then its servos' lags with the tool free (`--servo-lag`), on seed 0's
     own twin: the hand 3 cm off the grip turns the tool less than the 0.05 deg goal (measured
-    0.036 deg; seeds 0-4: 0.027-0.036 deg, docs/control.md). Negative control: the same
-    identified arm without the lag fed forward turns it more than the goal."""
+    0.032 deg; at the angular gain of 10 /s, seeds 0-4: 0.027-0.036 deg, docs/control.md).
+    Negative control: the same identified arm without the lag fed forward turns it more than
+    the goal."""
     from hgcli import session
     from hgcli.calibration import servolag, stiffness
     from hgcli.calibration.hold import Bench
@@ -96,10 +97,10 @@ def test_with_the_arm_identified_a_push_off_the_grip_turns_the_tool_under_the_go
                          guide_overrides={"hold": {**hold, **lags}})  # fmt: skip
     assert summary["reason"] == "scenario complete"
     rotation = _true_rotation_deg(rec).max()
-    assert rotation < 0.05, rotation  # measured 0.036 deg
+    assert rotation < 0.05, rotation  # measured 0.032 deg
     _, without = guide(tmp_path / "no-lag", scenario=scenario, robot_options=REALISTIC,
                        guide_overrides={"hold": hold})  # fmt: skip
-    assert _true_rotation_deg(without).max() > 0.05  # measured 0.078 deg
+    assert _true_rotation_deg(without).max() > 0.05  # measured 0.060 deg
 
 
 def _rotation_start_s(rec: Recording, level: float) -> tuple[float, float]:
@@ -118,7 +119,7 @@ def test_a_deliberate_twist_starts_within_a_third_of_a_second(tmp_path: Path) ->
     )
     summary, rec = guide(tmp_path / "now", scenario=scenario, robot_options=REALISTIC, duration=2.5)
     reached, turned = _rotation_start_s(rec, 0.75)
-    assert turned - reached < 0.3, (reached, turned)  # measured 0.053 s
+    assert turned - reached < 0.3, (reached, turned)  # measured 0.050 s
     # Negative control: a rotation dead-band of 1 N·m never lets the 0.8 N·m twist through.
     _, deaf = guide(
         tmp_path / "deaf",
@@ -141,10 +142,10 @@ def test_a_bent_tools_spin_keeps_its_axis(tmp_path: Path, monkeypatch: pytest.Mo
     spun = _true_rotation_deg(rec).max()
     assert spun > 40.0, spun
     swing = _axis_swing_deg(rec)
-    assert swing < 0.16, swing  # measured 0.116 deg (the target, 0.05 deg, is not met yet)
+    assert swing < 0.16, swing  # measured 0.130 deg (the target, 0.05 deg, is not met)
     assert summary["group_switches"] == 0
     # Negative control of the latched group: without it the hand's tilt moment takes over
-    # through a one-tick dip of the tapering spin under its dead-band (measured 0.211 deg,
+    # through a one-tick dip of the tapering spin under its dead-band (measured 0.236 deg,
     # 2 switches; the numpy engine reads the module's constant at every step).
     monkeypatch.setattr(controller, "LATCH_FRACTION", np.inf)
     unlatched, rec = guide(tmp_path / "unlatched", scenario=scenario, tool=str(BENT_TOOL),
@@ -182,15 +183,15 @@ def _tilt_twist(tmp_path: Path, name: str, tool: str, direction: str,
 
 def test_a_bent_tools_tilt_twists_it_no_more_than_a_straight_tools(tmp_path: Path) -> None:
     # 25 deg tilts about the two base axes perpendicular to each tool's axis at the start
-    # (straight: down, -z; bent: along -x). Measured: straight 0.143 deg (about x) and 0.417
-    # (about y); bent 0.062 (about y) and 0.204 (about z).
+    # (straight: down, -z; bent: along -x). Measured: straight 0.134 deg (about x) and 0.416
+    # (about y); bent 0.071 (about y) and 0.189 (about z).
     straight = max(_tilt_twist(tmp_path, f"straight{i}", "default", d)
                    for i, d in enumerate(["[1.0, 0.0, 0.0]", "[0.0, 1.0, 0.0]"]))
     bent = max(_tilt_twist(tmp_path, f"bent{i}", str(BENT_TOOL), d)
                for i, d in enumerate(["[0.0, 1.0, 0.0]", "[0.0, 0.0, 1.0]"]))
     assert bent <= straight, (bent, straight)
-    assert bent < 0.4  # measured 0.204 deg
+    assert bent < 0.4  # measured 0.189 deg
     # Negative control: the plain admittance turns the bent tool with the hand's stray moments
-    # (measured 2.06 deg about its axis during the same tilt about z).
+    # (measured 2.04 deg about its axis during the same tilt about z).
     free = _tilt_twist(tmp_path, "free", str(BENT_TOOL), "[0.0, 0.0, 1.0]", {"mode": "free"})
     assert free > 1.0
