@@ -175,6 +175,8 @@ def main(argv: list[str] | None = None) -> int:
                    help="[N m] the collision watchdog's torque bound (default the config's, "
                    "20): on a loaded machine the late answers shake the joint-torque estimate "
                    "past it and end the run")
+    p.add_argument("--engine", choices=["compiled", "numpy"], default=None,
+                   help="the control step's engine (default the guide config's, compiled)")
     p.add_argument("--out", type=Path, default=None, help="run folder (default: temporary)")
     p.add_argument("--json", type=Path, default=None, help="write the numbers here")
     args = p.parse_args(argv)
@@ -205,6 +207,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.realtime_priority is not None:
         options["realtime_priority"] = args.realtime_priority
     guide_overrides: dict[str, Any] = {"rate_hz": rate}
+    if args.engine is not None:
+        guide_overrides["engine"] = args.engine
     if args.max_hand_torque is not None:
         guide_overrides["watchdog"] = {"max_hand_torque": args.max_hand_torque}
     req = GuideRequest(
@@ -234,6 +238,7 @@ def main(argv: list[str] | None = None) -> int:
         "send_period_ms": args.send_period, "duration_s": summary["duration_s"],
         "ticks": summary["ticks"], "ended": summary["reason"],
         "realtime_priority": args.realtime_priority, "backend": args.backend,
+        "engine": req.guide.engine,
         "operator": args.operator if args.backend == "mujoco" else None,
         "client_answer_latency_us": robot["answer_latency_us"],
         "client_processing_latency_us": robot["processing_latency_us"],
@@ -258,6 +263,7 @@ def main(argv: list[str] | None = None) -> int:
     c = result["controller"]
     print(f"FRI loopback, send period {args.send_period} ms, {result['duration_s']:.1f} s, "
           f"{result['ticks']} ticks, real-time priority {args.realtime_priority}, "
+          f"engine {result['engine']}, "
           f"robot {args.backend}" + (f" ({args.operator})" if args.backend == "mujoco" else ""))
     print(f"  client answer latency [us]: p50 {lat['p50']:.0f}  p99 {lat['p99']:.0f}  "
           f"p99.9 {lat['p99.9']:.0f}  max {lat['max']:.0f}; late (> {args.send_period} ms) "

@@ -25,13 +25,16 @@ What is here:
 - errors: :class:`HgError` and its subclasses a plugin raises;
 - :func:`load_robot` and :func:`load_wrench_source`: another installed plugin by name, through
   the registry (a plugin never imports another plugin's modules);
-- :func:`compiled_kernel`: a compiled kernel of :mod:`hgcli.core.fused`, for a plugin whose
-  hot path has one, used where the run's engine is compiled (``PluginContext.engine``).
+- :func:`compiled_joint_torque`: the `joint-torque` source's estimate compiled (a kernel of
+  :mod:`hgcli.core.fused` with its parameters and scratch), used where the run's engine is
+  compiled (``PluginContext.engine``).
 """
 
 from __future__ import annotations
 
 from typing import Any
+
+import numpy as np
 
 from hgcli.config import (
     Pose,
@@ -111,7 +114,7 @@ __all__ = [
     "WrenchSample",
     "WrenchSource",
     "WrenchSourceError",
-    "compiled_kernel",
+    "compiled_joint_torque",
     "cross",
     "exp_so3",
     "load_config",
@@ -152,17 +155,14 @@ def load_wrench_source(name: str, options: dict[str, Any], context: PluginContex
     return cls.from_options(options, context)  # type: ignore[no-any-return]
 
 
-def compiled_kernel(name: str) -> Any:
-    """The kernel ``name`` of :mod:`hgcli.core.fused`, compiled (loaded from the disk cache,
-    compiled into it first once per machine), called with the plain function's arguments:
-    float64 arrays of its dimensions, which it does not check. Imports numba: call it only
-    where ``PluginContext.engine`` is ``"compiled"``. What it offers: ``joint_torque_kernel``
-    (the `joint-torque` source's estimate).
-
-    Raises:
-        KeyError: no such kernel.
-    """
+def compiled_joint_torque(
+    n: int, sigma_cutoff: float, alpha: float, bias: np.ndarray | None = None
+) -> Any:
+    """The `joint-torque` estimate w = (J^T)^+ (tau - bias), moved to the sensor frame and
+    low-passed, compiled (``fused.joint_torque_kernel``; loaded from the disk cache, compiled
+    into it first once per machine): a :class:`hgcli.compiled.JointTorqueEstimate` for ``n``
+    joints. Call it with float64 arrays of the right sizes, which it does not check. Imports
+    numba: call it only where ``PluginContext.engine`` is ``"compiled"``."""
     from hgcli import compiled
 
-    kernels = {"joint_torque_kernel": compiled.joint_torque_kernel}
-    return kernels[name]()
+    return compiled.JointTorqueEstimate(n, sigma_cutoff, alpha, bias)

@@ -269,19 +269,35 @@ def _warm_up(k: Kernels, n: int = 7) -> None:
     k.tick_kernel(fused.TICK_STEP, P, S, W, K, eye, J, eye, eye, out)
 
 
-def joint_torque_kernel() -> Any:
-    """``fused.joint_torque_kernel`` compiled, with its own arguments, run through
-    ``tick_kernel``'s entry point (the machine code the control law loads: nothing more to
-    load for it)."""
-    entry = kernels().entry_point("tick_kernel")
-    what = fused.TICK_JOINT_TORQUE
+class JointTorqueEstimate:
+    """The `joint-torque` source's estimate compiled: ``fused.joint_torque_kernel`` run through
+    ``tick_kernel``'s entry point (the machine code the control law loads: nothing more to load
+    for it), with its parameters (``fused.joint_torque_params``), its scratch and its filter's
+    value held here.
 
-    def joint_torque(P: np.ndarray, J: np.ndarray, tau: np.ndarray, R_s: np.ndarray,
-                     p_tcp: np.ndarray, p_s: np.ndarray, B: np.ndarray, W: np.ndarray,
-                     out: np.ndarray) -> bool:  # fmt: skip
-        return entry(what, P, tau, p_tcp, p_s, R_s, J, B, W, out)
+    Args:
+        n: the robot's joints.
+        sigma_cutoff: singular values of J^T at or below it are dropped.
+        alpha: the first-order low-pass's step (1: not filtered).
+        bias: the joints' torque offsets [N·m], subtracted first (None: zero).
+    """
 
-    return joint_torque
+    def __init__(self, n: int, sigma_cutoff: float, alpha: float,
+                 bias: np.ndarray | None = None) -> None:  # fmt: skip
+        self._entry = kernels().entry_point("tick_kernel")
+        self._P = fused.joint_torque_params(n, sigma_cutoff, alpha, bias)
+        self._B, self._W = np.empty((n, 6)), np.empty((6, 6))
+        #: the filtered estimate [N, N·m] (sensor frame, moment about the sensor origin),
+        #: updated in place by each accepted call
+        self.value = np.zeros(6)
+
+    def __call__(self, J: np.ndarray, tau: np.ndarray, R_s: np.ndarray, p_tcp: np.ndarray,
+                 p_s: np.ndarray) -> bool:  # fmt: skip
+        """Filter in the estimate from the TCP Jacobian ``J`` (6 x n, base frame), the external
+        torques ``tau`` and the sensor's and TCP's poses; False, and :attr:`value` unchanged,
+        where a torque is not finite."""
+        return bool(self._entry(fused.TICK_JOINT_TORQUE, self._P, tau, p_tcp, p_s, R_s, J,
+                                self._B, self._W, self.value))  # fmt: skip
 
 
 def fused_step(params: ControlParams) -> fused.FusedStep | None:

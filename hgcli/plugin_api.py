@@ -50,7 +50,7 @@ class PluginContext:
         extras: free-form values a command passes to its plugins.
         engine: the control step's engine, ``"compiled"`` or ``"numpy"`` (the guide config's
             ``engine``): a plugin with a compiled form of its hot path
-            (:func:`hgcli.api.compiled_kernel`) uses it where ``"compiled"``.
+            (:func:`hgcli.api.compiled_joint_torque`) uses it where ``"compiled"``.
     """
 
     tool: ToolConfig

@@ -98,8 +98,7 @@ def test_the_kernel_uncompiled_gives_what_it_gives_compiled() -> None:
     compiled_src = _source("compiled", None, 0.01, 20.0)
     compiled_w = _read(compiled_src, kins, taus)
     n = MODEL.n_joints
-    P = np.zeros(fused.JT_BIAS + n)
-    P[fused.JT_CUTOFF], P[fused.JT_ALPHA] = 0.01, compiled_src._alpha
+    P = fused.joint_torque_params(n, 0.01, compiled_src._alpha)
     B, W, out = np.empty((n, 6)), np.empty((6, 6)), np.zeros(6)
     plain = []
     for kin, tau in zip(kins, taus, strict=True):

@@ -1197,6 +1197,18 @@ JT_STARTED = 2
 JT_BIAS = 3
 
 
+def joint_torque_params(n: int, sigma_cutoff: float, alpha: float,
+                        bias: Array | None = None) -> Array:  # fmt: skip
+    """:func:`joint_torque_kernel`'s parameters ``P`` for ``n`` joints, the filter empty: the
+    singular value cutoff, the low-pass's step ``alpha`` and the joints' torque offsets
+    (zero where None)."""
+    P = np.zeros(JT_BIAS + n)
+    P[JT_CUTOFF], P[JT_ALPHA] = sigma_cutoff, alpha
+    if bias is not None:
+        P[JT_BIAS:] = bias
+    return P
+
+
 def joint_torque_kernel(P: Array, J: Array, tau: Array, R_s: Array, p_tcp: Array, p_s: Array,
                         B: Array, W: Array, out: Array) -> bool:  # fmt: skip
     """The `joint-torque` source's estimate, filtered in place into ``out`` (the sensor frame,

@@ -38,7 +38,7 @@ from hgcli.api import (
     Wrench,
     WrenchSample,
     WrenchSource,
-    compiled_kernel,
+    compiled_joint_torque,
     cross,
 )
 
@@ -82,21 +82,17 @@ class JointTorqueWrenchSource(WrenchSource):
                 f"joint_torque_bias: {self.bias.size} values for a robot of {n} joints "
                 "(calibrated on another robot?): run hg calibrate --wrench joint-torque"])
         if self.compiled:
-            self._kernel = compiled_kernel("joint_torque_kernel")
-            self._P = np.zeros(3 + n)
-            self._P[0], self._P[1] = self.cfg.sigma_cutoff, self._alpha  # fused.JT_* layout
-            if self.bias is not None:
-                self._P[3:] = self.bias
-            self._B, self._W = np.empty((n, 6)), np.empty((6, 6))
-            self._out = np.zeros(6)
+            self._estimate = compiled_joint_torque(n, self.cfg.sigma_cutoff, self._alpha,
+                                                   self.bias)  # fmt: skip
 
     def read(self, state: RobotState, kin: KinematicsSnapshot) -> WrenchSample:
         tau = np.asarray(state.tau_external, dtype=float)
         if self.compiled:
-            out = self._out
-            if not self._kernel(self._P, kin.J_base_tcp, tau, kin.R_base_sensor,
-                                kin.p_base_tcp, kin.p_base_sensor, self._B, self._W, out):
+            estimate = self._estimate
+            if not estimate(kin.J_base_tcp, tau, kin.R_base_sensor, kin.p_base_tcp,
+                            kin.p_base_sensor):
                 raise NonFiniteSampleError("external joint torque", tau.tolist())
+            out = estimate.value
             return WrenchSample(Wrench(out[:3].copy(), out[3:].copy()), state.time)
         if not np.isfinite(tau).all():
             raise NonFiniteSampleError("external joint torque", tau.tolist())
