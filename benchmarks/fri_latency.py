@@ -15,7 +15,8 @@ Reported:
 - the FRI client's own cost without the control step and without sockets (``read`` +
   ``command`` on a recorded datagram).
 
-- Python's garbage collections during the run: how many of each generation and how long they
+- Python's garbage collections from the guiding run's first tick on (the start-up's are only
+  counted): how many of each generation and how long they
   took (``gc.callbacks``); ``--gc automatic`` runs the collector as Python does by default
   (at allocations, wherever the loop is) instead of the driver's idle-time collection
   (:func:`hg_iiwa.realtime.idle_collection`), for comparison.
@@ -66,11 +67,24 @@ from hgcli.guiding import GuideRequest, run_guide
 
 
 class GcPauses:
-    """A ``gc.callbacks`` entry: the duration of every collection, by generation."""
+    """A ``gc.callbacks`` entry: the duration of every collection, by generation, from the
+    guiding run's first tick on (it is also the run's sink: its first ``write`` clears what was
+    counted before, the start-up's collections: numba's import, the session's full collection
+    before the robot opens; :attr:`startup` keeps their count)."""
 
     def __init__(self) -> None:
         self.durations: dict[int, list[float]] = {0: [], 1: [], 2: []}
+        self.startup: dict[int, int] | None = None
         self._start = 0.0
+
+    def write(self, tick: object) -> None:
+        if self.startup is None:
+            self.startup = {g: len(d) for g, d in self.durations.items()}
+            for d in self.durations.values():
+                d.clear()
+
+    def close(self) -> None:
+        pass
 
     def __call__(self, phase: str, info: dict[str, int]) -> None:
         if phase == "start":
@@ -84,7 +98,7 @@ class GcPauses:
             a = np.array(d or [0.0]) * 1e6
             out[str(g)] = {"count": len(d), "median_us": float(np.median(a)),
                            "max_us": float(a.max())}
-        return {"generations": out}
+        return {"generations": out, "before_the_first_tick": self.startup}
 
 
 def free_port() -> int:
@@ -224,6 +238,7 @@ def main(argv: list[str] | None = None) -> int:
 
         realtime.idle_collection = contextlib.nullcontext  # type: ignore[assignment]
     pauses = GcPauses()
+    req.extra_sinks.append(pauses)
     gc.callbacks.append(pauses)
     try:
         summary = run_guide(req)
@@ -284,9 +299,10 @@ def main(argv: list[str] | None = None) -> int:
               f"round trip [us] p50 {rt['p50']:.0f} p99 {rt['p99']:.0f} "
               f"p99.9 {rt['p99.9']:.0f}")
     g = result["gc"]
-    print(f"  garbage collections ({g['mode']}): " + "; ".join(
+    print(f"  garbage collections ({g['mode']}) from the first tick on: " + "; ".join(
         f"gen {k}: {v['count']} x, median {v['median_us']:.0f} us, max {v['max_us']:.0f} us"
-        for k, v in g["generations"].items()) + f"; load average {result['load_average_1min']:.2f}")
+        for k, v in g["generations"].items()) + f" (before it: {g['before_the_first_tick']})"
+          f"; load average {result['load_average_1min']:.2f}")
     o = result["client_overhead_us"]
     print(f"  FRI client alone (no socket, no control step) [us]: p50 {o['p50']:.1f}  "
           f"p99 {o['p99']:.1f}  p99.9 {o['p99.9']:.1f}")
