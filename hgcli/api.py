@@ -32,7 +32,7 @@ What is here:
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -88,6 +88,9 @@ from hgcli.robot_model import (
     read_robot_model,
     shipped_model_path,
 )
+
+if TYPE_CHECKING:
+    from hgcli.compiled import JointTorqueEstimate
 
 __all__ = [
     "ConfigError",
@@ -157,7 +160,7 @@ def load_wrench_source(name: str, options: dict[str, Any], context: PluginContex
 
 def compiled_joint_torque(
     n: int, sigma_cutoff: float, alpha: float, bias: np.ndarray | None = None
-) -> Any:
+) -> JointTorqueEstimate:
     """The `joint-torque` estimate w = (J^T)^+ (tau - bias), moved to the sensor frame and
     low-passed, compiled (``fused.joint_torque_kernel``; loaded from the disk cache, compiled
     into it first once per machine): a :class:`hgcli.compiled.JointTorqueEstimate` for ``n``
