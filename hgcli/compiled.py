@@ -296,8 +296,8 @@ class JointTorqueEstimate:
         """Filter in the estimate from the TCP Jacobian ``J`` (6 x n, base frame), the external
         torques ``tau`` and the sensor's and TCP's poses; False, and :attr:`value` unchanged,
         where a torque is not finite."""
-        return bool(self._entry(fused.TICK_JOINT_TORQUE, self._P, tau, p_tcp, p_s, R_s, J,
-                                self._B, self._W, self.value))  # fmt: skip
+        return self._entry(fused.TICK_JOINT_TORQUE, self._P, tau, p_tcp, p_s, R_s, J, self._B,
+                           self._W, self.value)  # fmt: skip
 
 
 def fused_step(params: ControlParams) -> fused.FusedStep | None:

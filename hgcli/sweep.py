@@ -21,7 +21,7 @@ import traceback
 from collections.abc import Callable, Iterable
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
@@ -364,29 +364,22 @@ def run_one(spec: RunSpec) -> RunRow:
 
 
 def _identified_stiffness(spec: RunSpec, guide: GuideConfig) -> dict[str, list[float]]:
-    """The ``[hold]`` overrides identified on this run's robot and seed: ``joint_stiffness``
-    with the tool clamped (:mod:`hgcli.calibration.stiffness`), and where the set asks for
-    them ``servo_stiffness`` from the same steps and the servo lags with the tool free
-    (:mod:`hgcli.calibration.servolag`), each as `hg calibrate` writes it into a guide config;
-    written to ``identified.json`` in the run folder, with the joints' standard errors."""
+    """The ``[hold]`` overrides identified on this run's robot and seed
+    (:func:`hgcli.calibration.arm.identify`): ``joint_stiffness`` with the tool clamped, and
+    where the set asks for them ``servo_stiffness`` from the same steps and the servo lags
+    with the tool free, each as `hg calibrate` writes it into a guide config; written to
+    ``identified.json`` in the run folder, with the joints' standard errors."""
     from hgcli import session
-    from hgcli.calibration import stiffness
+    from hgcli.calibration import arm
     from hgcli.calibration.hold import Bench, rounded
 
     asked = spec.identify_stiffness
     bench = Bench(spec.robot, spec.wrench, session.load_tool(spec.tool), spec.robot_options,
                   spec.wrench_options, spec.seed)  # fmt: skip
-    clamped = replace(bench, robot_options=merge_tables(spec.robot_options,
-                                                        asked.get("robot_options", {})))
-    result = stiffness.identify_on(clamped, guide)
-    hold = stiffness.hold_values(result)
-    if not asked.get("servo_stiffness", False):
-        del hold["servo_stiffness"]
-    if asked.get("servo_lag", False):
-        from hgcli.calibration import servolag
-
-        hold |= servolag.hold_values(servolag.identify_on(bench, guide))
-    written = {**hold, "std": rounded(result.fit.stiffness_std)}
+    found = arm.identify(bench, guide, asked.get("robot_options", {}),
+                         servo_lag=asked.get("servo_lag", False))  # fmt: skip
+    hold = found.hold_values(servo_stiffness=asked.get("servo_stiffness", False))
+    written = {**hold, "std": rounded(found.stiffness.fit.stiffness_std)}
     (Path(spec.out) / "identified.json").write_text(json.dumps(written) + "\n", encoding="utf-8")
     return hold
 

@@ -217,14 +217,16 @@ def test_the_servos_lag_is_identified_and_fed_forward(tmp_path: Path) -> None:
     without the lag (the negative control; at the angular gain of 10 /s 0.035 against 0.077;
     the sweep worst-case, docs/control.md)."""
     from hgcli import api
-    from hgcli.calibration import servolag, stiffness
+    from hgcli.calibration import arm, stiffness
     from hgcli.calibration.hold import Bench
     from hgcli.config import guide_config_path
 
     tool = session.load_tool("default")
     guide_cfg = session.load_guide_config(guide_config_path("ft"))
-    bench = Bench("sim", "ft", tool, REALISTIC, {}, seed=0)
-    lag = servolag.identify_on(bench, guide_cfg)
+    found = arm.identify(Bench("sim", "ft", tool, REALISTIC, {}, seed=0), guide_cfg,
+                         {"twin": {"fixture": True}})  # fmt: skip
+    lag = found.lag
+    assert lag is not None
     ctx = api.PluginContext(tool=tool, period=0.001, seed=0)
     robot = api.load_robot("sim", REALISTIC, ctx)
     with robot:
@@ -237,9 +239,7 @@ def test_the_servos_lag_is_identified_and_fed_forward(tmp_path: Path) -> None:
     assert np.all(np.abs(lag.coulomb[:4] - coulomb[:4]) < 1e-5)  # tiny on the stiff joints
     assert np.all(np.abs(lag.velocity / velocity - 1.0) < 0.1)  # measured < 4 %
 
-    clamped = Bench("sim", "ft", tool, {**REALISTIC, "twin": {"fixture": True}}, {}, seed=0)
-    hold = stiffness.hold_values(stiffness.identify_on(clamped, guide_cfg))
-    lagged = {**hold, **servolag.hold_values(lag)}
+    hold, lagged = stiffness.hold_values(found.stiffness), found.hold_values()
     fed, _ = guide(tmp_path / "fed", robot_options=REALISTIC, seed=0,
                    guide_overrides={"hold": lagged})  # fmt: skip
     assert fed["reason"] == "scenario complete"

@@ -20,6 +20,7 @@ from tests.sim_runs import guide
 pytestmark = pytest.mark.slow
 
 REALISTIC = {"profile": "realistic"}
+CLAMPED = {"twin": {"fixture": True}}  # merged into REALISTIC: the tool in a fixture
 #: The realistic hand (hg_sim.hand.HandConfig.REALISTIC) with the contact point moved.
 HAND = """
 [hand]
@@ -82,19 +83,17 @@ def test_with_the_arm_identified_a_push_off_the_grip_turns_the_tool_under_the_go
     Negative control: the same identified arm without the lag fed forward turns it more than
     the goal."""
     from hgcli import session
-    from hgcli.calibration import servolag, stiffness
+    from hgcli.calibration import arm, stiffness
     from hgcli.calibration.hold import Bench
     from hgcli.config import guide_config_path
 
-    tool = session.load_tool("default")
     guide_cfg = session.load_guide_config(guide_config_path("ft"))
-    clamped = Bench("sim", "ft", tool, {**REALISTIC, "twin": {"fixture": True}}, {}, seed=0)
-    hold = stiffness.hold_values(stiffness.identify_on(clamped, guide_cfg))
-    lags = servolag.hold_values(servolag.identify_on(Bench("sim", "ft", tool, REALISTIC),
-                                                     guide_cfg))  # fmt: skip
+    bench = Bench("sim", "ft", session.load_tool("default"), REALISTIC, {}, seed=0)
+    found = arm.identify(bench, guide_cfg, CLAMPED)
+    hold, lagged = stiffness.hold_values(found.stiffness), found.hold_values()
     scenario = _scenario(tmp_path, "paper", {}, HAND.format(offset=0.03))
     summary, rec = guide(tmp_path / "identified", scenario=scenario, robot_options=REALISTIC,
-                         guide_overrides={"hold": {**hold, **lags}})  # fmt: skip
+                         guide_overrides={"hold": lagged})  # fmt: skip
     assert summary["reason"] == "scenario complete"
     rotation = _true_rotation_deg(rec).max()
     assert rotation < 0.05, rotation  # measured 0.032 deg
@@ -142,7 +141,10 @@ def test_a_bent_tools_spin_keeps_its_axis(tmp_path: Path, monkeypatch: pytest.Mo
     spun = _true_rotation_deg(rec).max()
     assert spun > 40.0, spun
     swing = _axis_swing_deg(rec)
-    assert swing < 0.16, swing  # measured 0.130 deg (the target, 0.05 deg, is not met)
+    # measured 0.130 deg (the target, 0.05 deg, is not met; identified, 0.040-0.061 deg over
+    # seeds 0-4, docs/control.md). The bound lies between it and the negative control's 0.236
+    # deg below: the twin is deterministic, and a 2x margin either way would not part them.
+    assert swing < 0.16, swing
     assert summary["group_switches"] == 0
     # Negative control of the latched group: without it the hand's tilt moment takes over
     # through a one-tick dip of the tapering spin under its dead-band (measured 0.236 deg,
