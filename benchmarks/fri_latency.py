@@ -182,6 +182,9 @@ def main(argv: list[str] | None = None) -> int:
                    help="the `sim` robot behind the mujoco backend")
     p.add_argument("--realtime-priority", type=int, default=None,
                    help="SCHED_FIFO priority of both processes (needs CAP_SYS_NICE)")
+    p.add_argument("--busy-poll-us", type=float, default=0.0,
+                   help="[us] the iiwa driver's busy_poll_us: spin on the socket this long "
+                   "either side of the next datagram's expected arrival (0: off, as shipped)")
     p.add_argument("--gc", choices=["idle", "automatic"], default="idle",
                    help="idle: the driver collects garbage before it waits (as shipped); "
                    "automatic: Python's collector at allocations")
@@ -220,6 +223,8 @@ def main(argv: list[str] | None = None) -> int:
                                "client_host": "127.0.0.1", "connect_timeout_s": 30.0}
     if args.realtime_priority is not None:
         options["realtime_priority"] = args.realtime_priority
+    if args.busy_poll_us:
+        options["busy_poll_us"] = args.busy_poll_us
     guide_overrides: dict[str, Any] = {"rate_hz": rate}
     if args.engine is not None:
         guide_overrides["engine"] = args.engine
@@ -252,7 +257,8 @@ def main(argv: list[str] | None = None) -> int:
     result = {
         "send_period_ms": args.send_period, "duration_s": summary["duration_s"],
         "ticks": summary["ticks"], "ended": summary["reason"],
-        "realtime_priority": args.realtime_priority, "backend": args.backend,
+        "realtime_priority": args.realtime_priority, "busy_poll_us": args.busy_poll_us,
+        "backend": args.backend,
         "engine": req.guide.engine,
         "operator": args.operator if args.backend == "mujoco" else None,
         "client_answer_latency_us": robot["answer_latency_us"],
@@ -278,6 +284,7 @@ def main(argv: list[str] | None = None) -> int:
     c = result["controller"]
     print(f"FRI loopback, send period {args.send_period} ms, {result['duration_s']:.1f} s, "
           f"{result['ticks']} ticks, real-time priority {args.realtime_priority}, "
+          f"busy poll {args.busy_poll_us:g} us, "
           f"engine {result['engine']}, "
           f"robot {args.backend}" + (f" ({args.operator})" if args.backend == "mujoco" else ""))
     print(f"  client answer latency [us]: p50 {lat['p50']:.0f}  p99 {lat['p99']:.0f}  "

@@ -103,6 +103,7 @@ class IiwaDriver(RobotDriver):
                                else framing_for(config.fri_version))
         self._transport = UdpTransport(config.client_host, config.client_port,
                                        config.controller_host, config.controller_port)
+        self._transport.busy_poll_s = config.busy_poll_us * 1e-6
         self._unbind: weakref.finalize | None = None
         if context.scenario is not None:
             log.warning("the iiwa driver ignores the operator scenario %s: a simulated operator "
@@ -327,7 +328,9 @@ class IiwaDriver(RobotDriver):
             self._active = True
             self._overlays += 1
         self._pending = got
-        self._state = self._states.state(msg, self._send_period_s())
+        period = self._send_period_s()
+        self._transport.period_s = period  # when the next datagram is due (busy_poll_us)
+        self._state = self._states.state(msg, period)
         return self._state
 
     def command(self, q: Array) -> None:

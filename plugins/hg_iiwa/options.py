@@ -66,6 +66,12 @@ class IiwaConfig(Strict):
         None, ge=1, le=99, description="run the control thread SCHED_FIFO at this priority "
                                        "while open (Linux; needs CAP_SYS_NICE or an rtprio "
                                        "limit); None: normal scheduling")
+    busy_poll_us: float = Field(
+        0.0, ge=0.0, le=1000.0,
+        description="[us] spin on the socket from this long before the next datagram's "
+                    "expected arrival to this long after it, instead of sleeping in the kernel "
+                    "(0: off); for a core kept for the loop: it costs up to twice this of "
+                    "every send period in CPU")
 
     @field_validator("controller_host", "client_host")
     @classmethod

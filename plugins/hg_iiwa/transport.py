@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import errno
 import logging
+import select
 import socket
 import struct
 import sys
@@ -29,6 +30,7 @@ _SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", 35 if sys.platform.startswit
                           else None)
 _TIMESPEC = struct.Struct("@qq")
 _ANCILLARY = socket.CMSG_SPACE(_TIMESPEC.size) if hasattr(socket, "CMSG_SPACE") else 0
+_select = select.select
 
 
 class Datagram(NamedTuple):
@@ -119,6 +121,11 @@ class UdpTransport:
         sent: datagrams sent.
         foreign: datagrams from any other address or port, dropped.
         last_foreign: (host, port) of the last dropped sender, or None.
+        busy_poll_s: [s] 0: a receive waits in the kernel. Else, around the next datagram's
+            expected arrival (the last one's + :attr:`period_s`), from ``busy_poll_s`` before
+            it to ``busy_poll_s`` after it, a receive asks the socket again and again
+            without sleeping; before and after that window it waits in the kernel.
+        period_s: [s] the peer's send period, for ``busy_poll_s`` (0: unknown, no spinning).
     """
 
     def __init__(self, local_host: str, local_port: int, peer_host: str, peer_port: int) -> None:
@@ -133,6 +140,9 @@ class UdpTransport:
         self._stamped = False
         self._buf = bytearray(_BUFFER)
         self._view = memoryview(self._buf)
+        self.busy_poll_s = 0.0
+        self.period_s = 0.0
+        self._last_s = 0.0  # perf_counter when the last datagram from the peer was taken
 
     # -- life cycle -------------------------------------------------------------------------
     def open(self) -> tuple[str, int]:
@@ -170,27 +180,50 @@ class UdpTransport:
         """The next datagram from the peer.
 
         Datagrams from other senders are counted and skipped. Returns None when nothing from
-        the peer arrives within ``timeout_s`` [s] (0: only what is already queued).
+        the peer arrives within ``timeout_s`` [s] (0: only what is already queued). With
+        :attr:`busy_poll_s`, the wait spins around the expected arrival (see the class).
         """
         sock = self._sock
         if sock is None:
             raise DriverError("FRI socket is not open")
-        deadline = time.perf_counter() + timeout_s
+        now = time.perf_counter()
+        deadline = now + timeout_s
+        spin_from = spin_until = 0.0  # no window: wait in the kernel until the deadline
+        if timeout_s > 0.0 and self.busy_poll_s > 0.0 and self.period_s > 0.0 and self._last_s:
+            expected = self._last_s + self.period_s
+            spin_from = min(expected - self.busy_poll_s, deadline)
+            spin_until = min(expected + self.busy_poll_s, deadline)
         while True:
-            remaining = deadline - time.perf_counter()
+            # in the kernel until the window opens (select: a socket's timeout is in whole
+            # milliseconds), spinning inside it, in the kernel after it
+            if now < spin_from:
+                try:
+                    _select((sock,), (), (), spin_from - now)
+                except (OSError, ValueError) as err:  # closed by another thread meanwhile
+                    raise DriverError(f"FRI socket receive failed: {err}") from err
+                wait = 0.0
+            elif now < spin_until:
+                wait = 0.0
+            else:
+                wait = deadline - now
             try:
-                if remaining <= 0.0:
+                if wait <= 0.0:
                     sock.setblocking(False)
                 else:
-                    sock.settimeout(remaining)
+                    sock.settimeout(wait)
                 n, sender, arrived, returned = receive_stamped(sock, self._buf, self._stamped)
             except (BlockingIOError, TimeoutError):
+                now = time.perf_counter()
+                if now < deadline:
+                    continue
                 return None
             except OSError as err:
                 raise DriverError(f"FRI socket receive failed: {err.strerror or err}") from err
             if sender[0] == self.peer[0] and sender[1] == self.peer[1]:
                 self.received += 1
+                self._last_s = time.perf_counter()
                 return Datagram(bytes(self._view[:n]), arrived, returned)
+            now = time.perf_counter()
             self.foreign += 1
             self.last_foreign = (sender[0], sender[1])
 
