@@ -62,10 +62,10 @@ def test_inside_the_window_a_queued_datagram_is_taken_without_a_wait(
 ) -> None:
     t, peer = pair
     _first_datagram(t, peer)
-    t.busy_poll_s, t.period_s = 0.05, 0.01  # the window is open: due 10 ms after the first
+    t.busy_poll_s, t.period_s = 0.08, 0.2  # due 200 ms after the first: window 120-280 ms
     calls = Calls(monkeypatch)
     peer.sendto(b"second", t.address)
-    time.sleep(0.002)  # queued
+    time.sleep(0.15)  # queued, and the window open
     assert t.receive(1.0).data == b"second"
     assert calls.kinds() == ["spin"]
     # negative control: without the busy poll the same receive is a timed wait in the kernel
@@ -108,6 +108,21 @@ def test_a_datagram_before_the_window_ends_the_sleep(
     assert t.receive(30.0).data == b"early"
     assert time.perf_counter() - start < 5.0  # not slept until the window
     assert calls.kinds() == ["select", "spin"]
+
+
+def test_the_window_is_at_most_four_tenths_of_the_period_either_side(
+    pair: tuple[UdpTransport, socket.socket], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    t, peer = pair
+    _first_datagram(t, peer)
+    # asked for 1 s either side of a 100 ms period: it sleeps until 60 ms and spins until 140
+    t.busy_poll_s, t.period_s = 1.0, 0.1
+    calls = Calls(monkeypatch)
+    start = time.perf_counter()
+    assert t.receive(0.3) is None
+    kinds = calls.kinds()
+    assert kinds[0] == "select" and 0.0 < calls.log[0][1] <= 0.06
+    assert kinds[-1] == "wait" and time.perf_counter() - start >= 0.3
 
 
 def test_a_receive_without_waiting_never_spins(

@@ -69,9 +69,9 @@ class IiwaConfig(Strict):
     busy_poll_us: float = Field(
         0.0, ge=0.0, le=1000.0,
         description="[us] spin on the socket from this long before the next datagram's "
-                    "expected arrival to this long after it, instead of sleeping in the kernel "
-                    "(0: off); for a core kept for the loop: it costs up to twice this of "
-                    "every send period in CPU")
+                    "expected arrival to this long after it (at most 40 % of the send period "
+                    "either side), instead of sleeping in the kernel (0: off); for a core kept "
+                    "for the loop: it costs up to twice this of every send period in CPU")
 
     @field_validator("controller_host", "client_host")
     @classmethod

@@ -31,6 +31,10 @@ _SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", 35 if sys.platform.startswit
 _TIMESPEC = struct.Struct("@qq")
 _ANCILLARY = socket.CMSG_SPACE(_TIMESPEC.size) if hasattr(socket, "CMSG_SPACE") else 0
 _select = select.select
+#: the busy poll's window reaches at most this fraction of the send period either side of the
+#: expected arrival: the thread sleeps for a fifth of each period at least (a SCHED_FIFO
+#: thread that never sleeps is throttled by the kernel, and starves its core)
+MAX_SPIN_FRACTION = 0.4
 
 
 class Datagram(NamedTuple):
@@ -123,8 +127,9 @@ class UdpTransport:
         last_foreign: (host, port) of the last dropped sender, or None.
         busy_poll_s: [s] 0: a receive waits in the kernel. Else, around the next datagram's
             expected arrival (the last one's + :attr:`period_s`), from ``busy_poll_s`` before
-            it to ``busy_poll_s`` after it, a receive asks the socket again and again
-            without sleeping; before and after that window it waits in the kernel.
+            it to ``busy_poll_s`` after it (at most :data:`MAX_SPIN_FRACTION` of the period
+            either side), a receive asks the socket again and again without sleeping; before
+            and after that window it waits in the kernel.
         period_s: [s] the peer's send period, for ``busy_poll_s`` (0: unknown, no spinning).
     """
 
@@ -191,8 +196,9 @@ class UdpTransport:
         spin_from = spin_until = 0.0  # no window: wait in the kernel until the deadline
         if timeout_s > 0.0 and self.busy_poll_s > 0.0 and self.period_s > 0.0 and self._last_s:
             expected = self._last_s + self.period_s
-            spin_from = min(expected - self.busy_poll_s, deadline)
-            spin_until = min(expected + self.busy_poll_s, deadline)
+            half = min(self.busy_poll_s, MAX_SPIN_FRACTION * self.period_s)
+            spin_from = min(expected - half, deadline)
+            spin_until = min(expected + half, deadline)
         while True:
             # in the kernel until the window opens (select: a socket's timeout is in whole
             # milliseconds), spinning inside it, in the kernel after it
