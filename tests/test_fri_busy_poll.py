@@ -77,14 +77,16 @@ def test_inside_the_window_a_queued_datagram_is_taken_without_a_wait(
     assert calls.kinds() == ["wait"]
 
 
+@pytest.mark.parametrize("asked", [0.04, 1.0], ids=["40 ms", "1 s, capped at 40 ms"])
 def test_it_sleeps_until_the_window_spins_through_it_then_waits_out_the_timeout(
-    pair: tuple[UdpTransport, socket.socket], monkeypatch: pytest.MonkeyPatch
+    pair: tuple[UdpTransport, socket.socket], monkeypatch: pytest.MonkeyPatch, asked: float
 ) -> None:
+    """Due 100 ms after the first datagram, the window is 60-140 ms: 40 ms either side, as
+    asked or as capped (at most 40 % of the period), wide enough that a loaded machine does
+    not sleep through it."""
     t, peer = pair
     _first_datagram(t, peer)
-    # due 100 ms after the first: the window is 60-140 ms, wide enough that a loaded machine
-    # does not sleep through it
-    t.busy_poll_s, t.period_s = 0.04, 0.1
+    t.busy_poll_s, t.period_s = asked, 0.1
     calls = Calls(monkeypatch)
     start = time.perf_counter()
     assert t.receive(0.3) is None  # nothing more comes
@@ -92,7 +94,7 @@ def test_it_sleeps_until_the_window_spins_through_it_then_waits_out_the_timeout(
     kinds = calls.kinds()
     assert kinds[0] == "select" and 0.0 < calls.log[0][1] <= 0.06
     assert kinds.count("spin") > 10  # it asked again and again inside the window
-    assert "wait" in kinds[kinds.index("spin"):]  # then waited in the kernel again
+    assert kinds[-1] == "wait"  # then waited in the kernel again
     assert elapsed >= 0.3  # the timeout holds as without the busy poll
 
 
@@ -108,21 +110,6 @@ def test_a_datagram_before_the_window_ends_the_sleep(
     assert t.receive(30.0).data == b"early"
     assert time.perf_counter() - start < 5.0  # not slept until the window
     assert calls.kinds() == ["select", "spin"]
-
-
-def test_the_window_is_at_most_four_tenths_of_the_period_either_side(
-    pair: tuple[UdpTransport, socket.socket], monkeypatch: pytest.MonkeyPatch
-) -> None:
-    t, peer = pair
-    _first_datagram(t, peer)
-    # asked for 1 s either side of a 100 ms period: it sleeps until 60 ms and spins until 140
-    t.busy_poll_s, t.period_s = 1.0, 0.1
-    calls = Calls(monkeypatch)
-    start = time.perf_counter()
-    assert t.receive(0.3) is None
-    kinds = calls.kinds()
-    assert kinds[0] == "select" and 0.0 < calls.log[0][1] <= 0.06
-    assert kinds[-1] == "wait" and time.perf_counter() - start >= 0.3
 
 
 def test_a_receive_without_waiting_never_spins(
