@@ -112,6 +112,13 @@ def test_an_interrupt_during_start_up_is_one_line_and_130(tmp_path: Path, signum
         _, stderr = proc.communicate(timeout=120)
         if proc.returncode == 0:  # the run ended before the signal (a fast machine)
             continue
+        if proc.returncode == -signum and not stderr:
+            # The run ended first and the signal came while the interpreter exited: Python
+            # gives the signals their default action back there, so it ends the process,
+            # with the command's work all done and written (measured: "duration 3 s reached").
+            summary = json.loads((out / "summary.json").read_text())
+            assert not summary["interrupted"] and summary["ok"], (delay, summary["reason"])
+            continue
         assert proc.returncode == 130, (delay, stderr)
         assert len(stderr.strip().splitlines()) == 1 and f"hg: {name}" in stderr, (delay, stderr)
         if out.exists():
