@@ -214,7 +214,8 @@ class UdpTransport:
                 wait = deadline - now
             try:
                 if wait <= 0.0:
-                    sock.setblocking(False)
+                    if sock.gettimeout() != 0.0:  # a spin repeats this: one system call less
+                        sock.setblocking(False)
                 else:
                     sock.settimeout(wait)
                 n, sender, arrived, returned = receive_stamped(sock, self._buf, self._stamped)
