@@ -166,6 +166,10 @@ class RotationConfig(DeadbandConfig):
         0.0, ge=0.0, le=0.1,
         description="[m]: the rotation dead-band grows by this times the hand force",
     )
+    inertia: float = Field(
+        0.0, ge=0.0, le=10.0,
+        description="i [kg·m²] of eq. (13): the angular velocity lags eq. (19)'s by i / damping",
+    )
 
 
 class LimitsConfig(Strict):

@@ -71,6 +71,7 @@ def control_params(
             max_tcp_angular_speed=lim.max_tcp_angular_speed,
             max_linear_acceleration=lim.max_linear_acceleration,
             max_angular_acceleration=lim.max_angular_acceleration,
+            rotation_inertia=cfg.rotation.inertia,
         ),
         hold=controller.HoldParams(
             gain_linear=cfg.hold.gain_linear, gain_angular=cfg.hold.gain_angular

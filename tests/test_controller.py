@@ -24,7 +24,8 @@ def params(tool, guide_config):
 
 
 def paper_params(params):
-    """The paper's open loop: no hold, no feed-forward, no acceleration or speed caps."""
+    """The paper's open loop: no hold, no feed-forward, no acceleration or speed caps, and
+    eq. (19) without the rotation's inertia."""
     return replace(
         params,
         groups=replace(params.groups, hysteresis=0.0),
@@ -34,6 +35,7 @@ def paper_params(params):
             max_angular_acceleration=np.inf,
             max_tcp_speed=np.inf,
             max_tcp_angular_speed=np.inf,
+            rotation_inertia=0.0,
         ),
         hold=HoldParams(gain_linear=0.0, gain_angular=0.0),
         ik=replace(params.ik, sigma_threshold=0.0),

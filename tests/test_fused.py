@@ -138,6 +138,7 @@ def params_strategy(draw, base):
         max_tcp_angular_speed=draw(st.sampled_from([np.inf, 1.0, 0.05])),
         max_linear_acceleration=draw(st.sampled_from([np.inf, 1.0, 0.1])),
         max_angular_acceleration=draw(st.sampled_from([np.inf, 4.0, 0.2])),
+        rotation_inertia=draw(st.sampled_from([0.0, 0.2, 2.0])),
     )
     hold = HoldParams(
         gain_linear=draw(st.sampled_from([0.0, 10.0, 30.0])),

@@ -118,7 +118,8 @@ def test_a_deliberate_twist_starts_within_a_third_of_a_second(tmp_path: Path) ->
     )
     summary, rec = guide(tmp_path / "now", scenario=scenario, robot_options=REALISTIC, duration=2.5)
     reached, turned = _rotation_start_s(rec, 0.75)
-    assert turned - reached < 0.3, (reached, turned)  # measured 0.050 s
+    # measured 0.107 s (0.050 s without the rotation's inertia, whose time constant is 0.1 s)
+    assert turned - reached < 0.3, (reached, turned)
     # Negative control: a rotation dead-band of 1 N·m never lets the 0.8 N·m twist through.
     _, deaf = guide(
         tmp_path / "deaf",
@@ -141,21 +142,57 @@ def test_a_bent_tools_spin_keeps_its_axis(tmp_path: Path, monkeypatch: pytest.Mo
     spun = _true_rotation_deg(rec).max()
     assert spun > 40.0, spun
     swing = _axis_swing_deg(rec)
-    # measured 0.130 deg (the target, 0.05 deg, is not met; identified, 0.040-0.061 deg over
-    # seeds 0-4, docs/control.md). The bound lies between it and the negative control's 0.236
-    # deg below: the twin is deterministic, and a 2x margin either way would not part them.
-    assert swing < 0.16, swing
+    # measured 0.073 deg on the shipped arm (the 0.05 deg goal is met once the arm is
+    # identified: the next test). The bound lies between it and the negative control's 0.130
+    # deg: the twin is deterministic, and a 2x margin either way would not part them.
+    assert swing < 0.10, swing
     assert summary["group_switches"] == 0
-    # Negative control of the latched group: without it the hand's tilt moment takes over
-    # through a one-tick dip of the tapering spin under its dead-band (measured 0.236 deg,
-    # 2 switches; the numpy engine reads the module's constant at every step).
+    # Negative control of the rotation's inertia (eq. (13), ``rotation.inertia``): without it
+    # the angular velocity follows every change of the hand's moment at once, and the jolts
+    # ring the arm (measured 0.130 deg).
+    plain = {"rotation": {"inertia": 0.0}}
+    latched, rec = guide(tmp_path / "no-inertia", scenario=scenario, tool=str(BENT_TOOL),
+                         robot_options=REALISTIC, guide_overrides=plain)
+    assert _axis_swing_deg(rec) > 0.10 and latched["group_switches"] == 0
+    # The latched group, without the inertia (which smooths the dip away): unlatched, the
+    # hand's tilt moment takes over through a one-tick dip of the tapering spin under its
+    # dead-band (measured 0.236 deg, 2 switches; the numpy engine reads the module's constant
+    # at every step).
     monkeypatch.setattr(controller, "LATCH_FRACTION", np.inf)
     unlatched, rec = guide(tmp_path / "unlatched", scenario=scenario, tool=str(BENT_TOOL),
-                           robot_options=REALISTIC, guide_overrides={"engine": "numpy"})
+                           robot_options=REALISTIC, guide_overrides={**plain, "engine": "numpy"})
     assert _axis_swing_deg(rec) > 0.18 and unlatched["group_switches"] > 0
     # The negative control of the split about the tool's axis is the unit test
     # tests/test_true_precision.py::test_a_bent_tools_spin_is_a_spin_about_its_axis (about the
     # sensor's z the spin reads as a tilt: about 9 deg of swing on the ideal arm).
+
+
+def test_with_the_arm_identified_a_bent_tools_spin_keeps_its_axis_under_the_goal(
+    tmp_path: Path,
+) -> None:
+    """Seed 3's twin identified as in the test of the push off the grip: the 60 deg spin of
+    the bent tool swings its axis less than the 0.05 deg goal (measured 0.028 deg; seeds 0-4
+    0.026-0.034 deg, docs/control.md). Negative control: the same arm without the rotation's
+    inertia swings it past the goal (measured 0.061 deg)."""
+    from hgcli import session
+    from hgcli.calibration import arm
+    from hgcli.calibration.hold import Bench
+    from hgcli.config import guide_config_path
+
+    guide_cfg = session.load_guide_config(guide_config_path("ft"))
+    bench = Bench("sim", "ft", session.load_tool("default"), REALISTIC, {}, seed=3)
+    hold = arm.identify(bench, guide_cfg, CLAMPED).hold_values()
+    scenario = _scenario(tmp_path, "spin", {"target = 90.0": "target = 60.0"})
+    summary, rec = guide(tmp_path / "identified", scenario=scenario, tool=str(BENT_TOOL),
+                         robot_options=REALISTIC, guide_overrides={"hold": hold}, seed=3)
+    assert summary["reason"] == "scenario complete"
+    assert _true_rotation_deg(rec).max() > 40.0
+    swing = _axis_swing_deg(rec)
+    assert swing < 0.045, swing  # measured 0.028 deg
+    _, rec = guide(tmp_path / "no-inertia", scenario=scenario, tool=str(BENT_TOOL),
+                   robot_options=REALISTIC, seed=3,
+                   guide_overrides={"hold": hold, "rotation": {"inertia": 0.0}})
+    assert _axis_swing_deg(rec) > 0.05  # measured 0.061 deg
 
 
 BENT_TOOL = Path(__file__).parent / "data" / "tool_bent.toml"
@@ -185,15 +222,15 @@ def _tilt_twist(tmp_path: Path, name: str, tool: str, direction: str,
 
 def test_a_bent_tools_tilt_twists_it_no_more_than_a_straight_tools(tmp_path: Path) -> None:
     # 25 deg tilts about the two base axes perpendicular to each tool's axis at the start
-    # (straight: down, -z; bent: along -x). Measured: straight 0.134 deg (about x) and 0.416
-    # (about y); bent 0.071 (about y) and 0.189 (about z).
+    # (straight: down, -z; bent: along -x). Measured: straight 0.090 deg (about x) and 0.424
+    # (about y); bent 0.019 (about y) and 0.049 (about z).
     straight = max(_tilt_twist(tmp_path, f"straight{i}", "default", d)
                    for i, d in enumerate(["[1.0, 0.0, 0.0]", "[0.0, 1.0, 0.0]"]))
     bent = max(_tilt_twist(tmp_path, f"bent{i}", str(BENT_TOOL), d)
                for i, d in enumerate(["[0.0, 1.0, 0.0]", "[0.0, 0.0, 1.0]"]))
     assert bent <= straight, (bent, straight)
-    assert bent < 0.4  # measured 0.189 deg
+    assert bent < 0.2  # measured 0.049 deg (0.189 without the rotation's inertia)
     # Negative control: the plain admittance turns the bent tool with the hand's stray moments
-    # (measured 2.04 deg about its axis during the same tilt about z).
+    # (measured 2.02 deg about its axis during the same tilt about z).
     free = _tilt_twist(tmp_path, "free", str(BENT_TOOL), "[0.0, 0.0, 1.0]", {"mode": "free"})
     assert free > 1.0

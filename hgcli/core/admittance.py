@@ -7,6 +7,8 @@ proportional to the excess.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from hgcli.core.spatial import Vec3, norm
@@ -29,3 +31,20 @@ def deadband_velocity(command: Vec3, threshold: float, damping: float) -> Vec3:
     if n <= threshold or n == 0.0:
         return np.zeros(3)
     return command * ((n - threshold) / (damping * n))
+
+
+def inertial_velocity(target: Vec3, previous: Vec3, inertia: float, damping: float,
+                      dt: float) -> Vec3:
+    """Eq. (13) with the inertia ``i`` kept: the velocity after ``dt`` of a body of inertia
+    ``inertia`` [kg·m²] under the viscous friction ``damping`` (beta [N·m·s/rad]) whose velocity
+    was ``previous`` and whose driving moment is that of eq. (16)'s velocity ``target``.
+
+    i dw/dt = beta (target - w), ``target`` held over the period, solved exactly:
+    w = target + (previous - target) exp(-dt beta / i). The velocity follows eq. (16)'s with
+    the time constant i / beta; ``inertia`` 0 is eq. (16) itself (``target`` returned as is).
+    Works the same on a force and the mass ``m`` of eq. (12).
+    """
+    if inertia <= 0.0:
+        return target
+    alpha = -math.expm1(-dt * damping / inertia)  # 1 - exp(-dt / T)
+    return previous + alpha * (target - previous)

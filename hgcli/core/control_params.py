@@ -87,6 +87,8 @@ class AdmittanceParams:
         max_tcp_angular_speed: cap on the angular speed [rad/s].
         max_linear_acceleration: bound on the change of the linear velocity [m/s^2].
         max_angular_acceleration: bound on the change of the angular velocity [rad/s^2].
+        rotation_inertia: i [kg·m²] of eq. (13), which eq. (16) neglects: the angular
+            velocity follows eq. (19)'s with the time constant i / beta (0: eq. (19) as is).
     """
 
     translation: Deadband
@@ -99,6 +101,7 @@ class AdmittanceParams:
     max_tcp_angular_speed: float = 1.0  # [rad/s]
     max_linear_acceleration: float = np.inf  # [m/s^2]
     max_angular_acceleration: float = np.inf  # [rad/s^2]
+    rotation_inertia: float = 0.0  # [kg·m²]
 
 
 @dataclass(frozen=True)

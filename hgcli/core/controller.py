@@ -298,7 +298,8 @@ def admittance_twist(
     dt: float,
     rotation_threshold: float | None = None,
 ) -> tuple[Array, Array]:
-    """Stage 4: eq. (18)-(19), then the speed caps and the bounded acceleration.
+    """Stage 4: eq. (18)-(19), then the speed caps, the rotation's inertia (eq. (13)) and the
+    bounded acceleration.
 
     Args:
         force, moment: the commands of the motion groups (base frame) [N, N·m].
@@ -318,6 +319,9 @@ def admittance_twist(
     w = admittance.deadband_velocity(moment, tau_r, params.rotation.damping)
     v = ik.clamp_norm(v, params.max_tcp_speed)
     w = ik.clamp_norm(w, params.max_tcp_angular_speed)
+    w = admittance.inertial_velocity(
+        w, previous_twist[3:], params.rotation_inertia, params.rotation.damping, dt
+    )
     v = ik.rate_limit(v, previous_twist[:3], params.max_linear_acceleration * dt)
     w = ik.rate_limit(w, previous_twist[3:], params.max_angular_acceleration * dt)
     return v, w

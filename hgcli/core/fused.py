@@ -72,7 +72,8 @@ P_FFREST = 57
 P_FBCMD = 58  # 1: the hold feedback is the command's pose (step_flange_kernel)
 P_LAG = 59  # 1: servo-lag feed-forward on, eq. (S4)
 P_LAGV = 60  # its smoothing speed [rad/s]
-P_JOINTS = 61  # then q_min, q_max, qdot_max, joint_stiffness, lag coulomb, lag velocity: n each
+P_RINERT = 61  # the rotation's inertia i of eq. (13) [kg·m²], 0: eq. (19) as is
+P_JOINTS = 62  # then q_min, q_max, qdot_max, joint_stiffness, lag coulomb, lag velocity: n each
 
 # -- state layout: S[...] (ControlState), n-sized blocks after the fixed part ---------------
 S_PREF = 0  # 3
@@ -184,6 +185,7 @@ def pack_params(params: ControlParams, feedback_commanded: bool = False) -> Arra
     P[P_WMAX] = adm.max_tcp_angular_speed
     P[P_AMAXL] = adm.max_linear_acceleration
     P[P_AMAXA] = adm.max_angular_acceleration
+    P[P_RINERT] = adm.rotation_inertia
     P[P_KP] = params.hold.gain_linear
     P[P_KR] = params.hold.gain_angular
     P[P_SIGT] = ik.sigma_threshold
@@ -883,13 +885,17 @@ def step_kernel(
     for i in range(3):
         out[res + R_FORCE + i] = trans[i]
         out[res + R_MOMENT + i] = rot[i]
-    # 4: eq. (18)-(19), speed caps, bounded acceleration
+    # 4: eq. (18)-(19), speed caps, the rotation's inertia, bounded acceleration
     v = np.empty(3)
     w = np.empty(3)
     _deadband(trans, P[P_FR], P[P_B], v)
     _deadband(rot, tau_r, P[P_BETA], w)
     _clamp_norm(v, P[P_VMAX])
     _clamp_norm(w, P[P_WMAX])
+    if P[P_RINERT] > 0.0:  # admittance.inertial_velocity, eq. (13)
+        alpha = -math.expm1(-dt * P[P_BETA] / P[P_RINERT])
+        for i in range(3):
+            w[i] = S[S_TWIST + 3 + i] + alpha * (w[i] - S[S_TWIST + 3 + i])
     _rate_limit(v, S[S_TWIST : S_TWIST + 3], P[P_AMAXL] * dt)
     _rate_limit(w, S[S_TWIST + 3 : S_TWIST + 6], P[P_AMAXA] * dt)
     # 5: hold towards the reference pose, then the caps on the sum
