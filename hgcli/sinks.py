@@ -31,7 +31,24 @@ def truth_values(truth: Truth | None) -> np.ndarray:
 
 
 def tick_row(tick: Tick) -> np.ndarray:
-    """One recording row (:func:`hgcli.recording.columns` of the arm's joints) from a tick."""
+    """One recording row (:func:`hgcli.recording.columns` of the arm's joints) from a tick.
+
+    The row of the last tick asked for is kept, so that the sinks of one tick (the recording,
+    rerun) build it once; a caller reads the row and never changes it."""
+    global _last_row
+    last = _last_row
+    if last[0] is tick:
+        return last[1]
+    row = _make_row(tick)
+    _last_row = (tick, row)
+    return row
+
+
+#: the tick :func:`tick_row` was last asked for, and its row
+_last_row: tuple[Tick | None, np.ndarray] = (None, _NO_TRUTH)
+
+
+def _make_row(tick: Tick) -> np.ndarray:
     r = tick.result
     kin = tick.kin
     R = kin.R_base_sensor

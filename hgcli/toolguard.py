@@ -102,14 +102,16 @@ class UnattendedSink:
     :attr:`reason` names it once tripped, and the run's ``should_stop`` stops on it.
 
     The hand force it judges is compensated from the source's sample as read (eq. (1)), not
-    the control law's: the law may low-pass it (``wrench_cutoff_hz``), and a 2 Hz filter
-    leaves a hand's 8-12 Hz tremor as small as the sensor noise."""
+    the control law's when the law low-passes it (``wrench_cutoff_hz``): a 2 Hz filter leaves
+    a hand's 8-12 Hz tremor as small as the sensor noise. A law that does not filter computes
+    that same compensation, and its result is taken as it is."""
 
     def __init__(self, guide: GuideConfig, tool: ToolConfig | None = None) -> None:
         wd = guide.watchdog
         window = max(2, round(wd.unattended_window_s * guide.rate_hz))
         self.enabled = wd.unattended_min_std > 0.0
-        self.tool = None if tool is None else tool.parameters()
+        filtered = guide.wrench_cutoff_hz > 0.0
+        self.tool = tool.parameters() if tool is not None and filtered else None
         self.monitor = UnattendedMotion(
             1e-3 * wd.max_unattended_mm, window, wd.unattended_min_std,
             rest_force=guide.translation.threshold,

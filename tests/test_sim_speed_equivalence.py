@@ -19,10 +19,101 @@ from hgcli import session
 from hgcli.api import PluginContext, Truth, exp_so3, matrix_to_quat_wxyz, model_path_for
 from hgcli.cli.common import default_scenario
 from hgcli.core.spatial import _matrix_to_quat_wxyz_numpy
+from hgcli.core.toolcheck import UnattendedMotion
 from hgcli.recording import COLUMNS, RecordingWriter
 from hgcli.sinks import truth_values
 
 # ---- the old forms ------------------------------------------------------------------------
+
+
+class OldSlidingMoments:
+    """hgcli.core.toolcheck.SlidingMoments as it was: running sums on numpy arrays."""
+
+    def __init__(self, window: int, size: int) -> None:
+        if window < 1:
+            raise ValueError("window must be at least 1")
+        self._values = np.zeros((window, size))
+        self._sum = np.zeros(size)
+        self._sq = np.zeros(size)
+        self._next = 0
+        self._count = 0
+
+    @property
+    def full(self) -> bool:
+        """Whether ``window`` vectors have been pushed."""
+        return self._count == self._values.shape[0]
+
+    def push(self, value: np.ndarray) -> None:
+        """Add one vector; once full, the oldest leaves."""
+        i = self._next
+        if self.full:
+            old = self._values[i]
+            self._sum -= old
+            self._sq -= old * old
+        else:
+            self._count += 1
+        self._values[i] = value
+        self._sum += value
+        self._sq += value * value
+        self._next = (i + 1) % self._values.shape[0]
+        if self._next == 0:  # once a window: the exact sums again
+            self._sum = self._values.sum(axis=0)
+            self._sq = (self._values * self._values).sum(axis=0)
+
+    def mean(self) -> np.ndarray:
+        """Per component, over the vectors in the window (at least one pushed)."""
+        return self._sum / self._count
+
+    def std(self) -> np.ndarray:
+        """Per component, ``np.std(window, axis=0)`` (ddof 0) up to rounding."""
+        m = self._sum / self._count
+        return np.sqrt(np.maximum(self._sq / self._count - m * m, 0.0))
+
+
+class OldUnattendedMotion(UnattendedMotion):
+    """UnattendedMotion's update as it was: numpy's norms on OldSlidingMoments."""
+
+    def __init__(self, *args: object, **kwargs: object) -> None:
+        super().__init__(*args, **kwargs)  # type: ignore[arg-type]
+        self._window = OldSlidingMoments(self._window._window, 3)  # type: ignore[assignment]
+
+    def update(self, hand_force: np.ndarray, p_tcp: np.ndarray) -> str | None:
+        """One tick; returns the reason once tripped (and keeps it), else None."""
+        p = np.asarray(p_tcp, dtype=float)
+        force = np.asarray(hand_force, dtype=float)
+        self._window.push(force)
+        if not self._hands_off_seen and self.rest_force is not None:
+            self._hands_off_seen = bool(np.linalg.norm(force) < self.rest_force)
+        if self._anchor is None:
+            self._anchor = p.copy()
+        self.distance = float(np.linalg.norm(p - self._anchor))
+        if not self._window.full:
+            return None  # not a window yet: no evidence either way, the anchor stays
+        std = float(np.linalg.norm(self._window.std()))
+        if std >= self.min_std and self._hands_off_seen:
+            self._anchor = p.copy()
+            self.distance = 0.0
+        if self.reason is None and self.distance > self.max_distance:
+            mean = float(np.linalg.norm(self._window.mean()))
+            if self._hands_off_seen:
+                why = (
+                    f"under a steady {mean:.2f} N hand force (std {std:.3f} N, below "
+                    f"{self.min_std:g} N: no hand varies this little)"
+                )
+            else:
+                why = (
+                    f"under a {mean:.2f} N hand force that was never below "
+                    f"{self.rest_force:g} N since the start (no hand took hold of a tool "
+                    "at rest)"
+                )
+            self.reason = (
+                f"unattended motion: the tool moved {1e3 * self.distance:.1f} mm (limit "
+                f"{1e3 * self.max_distance:g} mm) {why}; a tool file that does not match the "
+                "tool, or a drifted sensor bias: run hg calibrate --bias-only (the bias) or "
+                "hg calibrate (the tool)"
+            )
+        return self.reason
+
 
 
 def old_gravity_torque(model: RobotGravityModel, q: np.ndarray) -> np.ndarray:
@@ -346,3 +437,48 @@ def test_rows_are_written_as_np_savetxt_wrote_them(tmp_path: Path) -> None:
     buf16 = io.StringIO()
     np.savetxt(buf16, rows, fmt="%.16g", delimiter=",")
     assert body != buf16.getvalue().encode()
+
+
+def _hand_then_steady(seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """Hand forces [N] and TCP positions [m] of 3000 ticks: a hand's varying push while the
+    tool moves, a steady force (a wrong tool file's weight) while it keeps moving."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(3000) * 1e-3
+    force = np.outer(np.where(t < 1.0, 8.0, 0.0), [0.0, 1.0, 0.0])
+    force += rng.normal(0.0, 0.04, (3000, 3))
+    force[t < 1.0] += np.outer(0.5 * np.sin(2 * np.pi * 10.0 * t[t < 1.0]), [1.0, 0.3, -0.2])
+    force[t < 0.05] = rng.normal(0.0, 0.04, (int((t < 0.05).sum()), 3))  # the hand takes hold
+    force[t >= 1.5] += [0.0, 0.0, -2.5]
+    p = np.outer(np.minimum(t, 1.0) * 0.05 + np.maximum(t - 1.5, 0.0) * 0.02, [0.0, 1.0, 0.0])
+    p += [0.5, 0.0, 0.4]
+    return force, p
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_unattended_monitor_decides_as_before(seed: int) -> None:
+    """The float monitor trips on the same tick as the numpy one, with the same distance (to
+    rounding) and the same reason; its window's moments are np.std's. Negative control: a
+    monitor that asks for more variation trips on another tick, so the tick tells them apart."""
+    force, p = _hand_then_steady(seed)
+
+    def run(monitor: UnattendedMotion) -> tuple[int | None, list[float]]:
+        distances = []
+        for k in range(len(force)):
+            reason = monitor.update(force[k], p[k])
+            distances.append(monitor.distance)
+            if reason is not None:
+                return k, distances
+        return None, distances
+
+    new = UnattendedMotion(0.01, 300, 0.15, rest_force=3.0)
+    old = OldUnattendedMotion(0.01, 300, 0.15, rest_force=3.0)
+    k_new, d_new = run(new)
+    k_old, d_old = run(old)
+    assert k_new is not None and k_new == k_old
+    np.testing.assert_allclose(d_new, d_old, rtol=0.0, atol=1e-15)
+    assert new.reason == old.reason
+    np.testing.assert_allclose(new._window.std(), old._window.std(), rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(new._window.std(), force[k_new - 299 : k_new + 1].std(axis=0),
+                               rtol=1e-9, atol=1e-12)
+    k_other, _ = run(UnattendedMotion(0.01, 300, 2.0, rest_force=3.0))
+    assert k_other != k_new

@@ -13,6 +13,7 @@ runaway of a wrong tool file: the arm sinks under the weight the file does not k
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -126,48 +127,73 @@ class SlidingMoments:
     from the stored window once per ``window`` pushes so that rounding cannot accumulate.
 
     ``np.std`` of the whole window every tick costs O(window) (a 300 x 3 array at 1 kHz: the
-    unattended-motion monitor's share of the tick was larger than the control law's).
+    unattended-motion monitor's share of the tick was larger than the control law's). The sums
+    are kept on Python floats: for a 3-vector a dozen numpy calls cost more than the arithmetic.
     """
 
     def __init__(self, window: int, size: int) -> None:
         if window < 1:
             raise ValueError("window must be at least 1")
-        self._values = np.zeros((window, size))
-        self._sum = np.zeros(size)
-        self._sq = np.zeros(size)
+        self._window = window
+        self._size = size
+        self._values: list[list[float]] = [[0.0] * size for _ in range(window)]
+        self._sum = [0.0] * size
+        self._sq = [0.0] * size
         self._next = 0
         self._count = 0
 
     @property
     def full(self) -> bool:
         """Whether ``window`` vectors have been pushed."""
-        return self._count == self._values.shape[0]
+        return self._count == self._window
 
     def push(self, value: Array) -> None:
         """Add one vector; once full, the oldest leaves."""
+        new = np.asarray(value, dtype=float).tolist()
+        if len(new) != self._size:
+            raise ValueError(f"a vector of {len(new)} values for {self._size} components")
         i = self._next
-        if self.full:
-            old = self._values[i]
-            self._sum -= old
-            self._sq -= old * old
+        s, q = self._sum, self._sq
+        if self._count == self._window:
+            for k, old in enumerate(self._values[i]):
+                s[k] -= old
+                q[k] -= old * old
         else:
             self._count += 1
-        self._values[i] = value
-        self._sum += value
-        self._sq += value * value
-        self._next = (i + 1) % self._values.shape[0]
+        self._values[i] = new
+        for k, v in enumerate(new):
+            s[k] += v
+            q[k] += v * v
+        self._next = (i + 1) % self._window
         if self._next == 0:  # once a window: the exact sums again
-            self._sum = self._values.sum(axis=0)
-            self._sq = (self._values * self._values).sum(axis=0)
+            rows = self._values
+            self._sum = [sum(row[k] for row in rows) for k in range(self._size)]
+            self._sq = [sum(row[k] * row[k] for row in rows) for k in range(self._size)]
 
     def mean(self) -> Array:
         """Per component, over the vectors in the window (at least one pushed)."""
-        return self._sum / self._count
+        return np.array(self._mean())
 
     def std(self) -> Array:
         """Per component, ``np.std(window, axis=0)`` (ddof 0) up to rounding."""
-        m = self._sum / self._count
-        return np.sqrt(np.maximum(self._sq / self._count - m * m, 0.0))
+        return np.array(self._std())
+
+    def _mean(self) -> list[float]:
+        n = self._count
+        return [x / n for x in self._sum]
+
+    def _std(self) -> list[float]:
+        n = self._count
+        out = []
+        for x, xx in zip(self._sum, self._sq, strict=True):
+            m = x / n
+            d = xx / n - m * m
+            out.append(math.sqrt(d) if d > 0.0 else (d if d != d else 0.0))  # nan stays nan
+        return out
+
+
+def _norm(values: list[float]) -> float:
+    return math.sqrt(sum(v * v for v in values))
 
 
 class UnattendedMotion:
@@ -200,28 +226,28 @@ class UnattendedMotion:
         self.rest_force = rest_force
         self._hands_off_seen = rest_force is None
         self._window = SlidingMoments(window, 3)
-        self._anchor: Array | None = None
+        self._anchor: list[float] | None = None
         self.reason: str | None = None
         self.distance = 0.0  # [m] from the anchor, last update
 
     def update(self, hand_force: Array, p_tcp: Array) -> str | None:
         """One tick; returns the reason once tripped (and keeps it), else None."""
-        p = np.asarray(p_tcp, dtype=float)
+        p = np.asarray(p_tcp, dtype=float).tolist()
         force = np.asarray(hand_force, dtype=float)
         self._window.push(force)
         if not self._hands_off_seen and self.rest_force is not None:
-            self._hands_off_seen = bool(np.linalg.norm(force) < self.rest_force)
+            self._hands_off_seen = _norm(force.tolist()) < self.rest_force
         if self._anchor is None:
-            self._anchor = p.copy()
-        self.distance = float(np.linalg.norm(p - self._anchor))
+            self._anchor = p
+        self.distance = _norm([a - b for a, b in zip(p, self._anchor, strict=True)])
         if not self._window.full:
             return None  # not a window yet: no evidence either way, the anchor stays
-        std = float(np.linalg.norm(self._window.std()))
+        std = _norm(self._window._std())
         if std >= self.min_std and self._hands_off_seen:
-            self._anchor = p.copy()
+            self._anchor = p
             self.distance = 0.0
         if self.reason is None and self.distance > self.max_distance:
-            mean = float(np.linalg.norm(self._window.mean()))
+            mean = _norm(self._window._mean())
             if self._hands_off_seen:
                 why = (
                     f"under a steady {mean:.2f} N hand force (std {std:.3f} N, below "
