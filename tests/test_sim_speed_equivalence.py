@@ -71,7 +71,8 @@ class OldSlidingMoments:
 
 
 class OldUnattendedMotion(UnattendedMotion):
-    """UnattendedMotion's update as it was: numpy's norms on OldSlidingMoments."""
+    """UnattendedMotion's update as it was: numpy's norms on OldSlidingMoments (the
+    reason's wording is the class's own)."""
 
     def __init__(self, *args: object, **kwargs: object) -> None:
         super().__init__(*args, **kwargs)  # type: ignore[arg-type]
@@ -95,25 +96,8 @@ class OldUnattendedMotion(UnattendedMotion):
             self.distance = 0.0
         if self.reason is None and self.distance > self.max_distance:
             mean = float(np.linalg.norm(self._window.mean()))
-            if self._hands_off_seen:
-                why = (
-                    f"under a steady {mean:.2f} N hand force (std {std:.3f} N, below "
-                    f"{self.min_std:g} N: no hand varies this little)"
-                )
-            else:
-                why = (
-                    f"under a {mean:.2f} N hand force that was never below "
-                    f"{self.rest_force:g} N since the start (no hand took hold of a tool "
-                    "at rest)"
-                )
-            self.reason = (
-                f"unattended motion: the tool moved {1e3 * self.distance:.1f} mm (limit "
-                f"{1e3 * self.max_distance:g} mm) {why}; a tool file that does not match the "
-                "tool, or a drifted sensor bias: run hg calibrate --bias-only (the bias) or "
-                "hg calibrate (the tool)"
-            )
+            self.reason = self._trip_reason(std, mean)  # the message is not what changed
         return self.reason
-
 
 
 def old_gravity_torque(model: RobotGravityModel, q: np.ndarray) -> np.ndarray:

@@ -247,25 +247,28 @@ class UnattendedMotion:
             self._anchor = p
             self.distance = 0.0
         if self.reason is None and self.distance > self.max_distance:
-            mean = _norm(self._window._mean())
-            if self._hands_off_seen:
-                why = (
-                    f"under a steady {mean:.2f} N hand force (std {std:.3f} N, below "
-                    f"{self.min_std:g} N: no hand varies this little)"
-                )
-            else:
-                why = (
-                    f"under a {mean:.2f} N hand force that was never below "
-                    f"{self.rest_force:g} N since the start (no hand took hold of a tool "
-                    "at rest)"
-                )
-            self.reason = (
-                f"unattended motion: the tool moved {1e3 * self.distance:.1f} mm (limit "
-                f"{1e3 * self.max_distance:g} mm) {why}; a tool file that does not match the "
-                "tool, or a drifted sensor bias: run hg calibrate --bias-only (the bias) or "
-                "hg calibrate (the tool)"
-            )
+            self.reason = self._trip_reason(std, _norm(self._window._mean()))
         return self.reason
+
+    def _trip_reason(self, std: float, mean: float) -> str:
+        """Why it tripped: the window's force std and mean [N] (norms over x, y, z)."""
+        if self._hands_off_seen:
+            why = (
+                f"under a steady {mean:.2f} N hand force (std {std:.3f} N, below "
+                f"{self.min_std:g} N: no hand varies this little)"
+            )
+        else:
+            why = (
+                f"under a {mean:.2f} N hand force that was never below "
+                f"{self.rest_force:g} N since the start (no hand took hold of a tool "
+                "at rest)"
+            )
+        return (
+            f"unattended motion: the tool moved {1e3 * self.distance:.1f} mm (limit "
+            f"{1e3 * self.max_distance:g} mm) {why}; a tool file that does not match the "
+            "tool, or a drifted sensor bias: run hg calibrate --bias-only (the bias) or "
+            "hg calibrate (the tool)"
+        )
 
 
 __all__ = ["G", "RestCheck", "SlidingMoments", "UnattendedMotion", "check_at_rest"]
