@@ -183,7 +183,11 @@ def test_killed_run_keeps_a_readable_rrd(tmp_path: Path) -> None:
     logged = scalars(rrd, scene.WRENCH_MEASURED)
     assert len(logged) >= 500
     raw = rec.block("raw_", ["fx", "fy", "fz", "tx", "ty", "tz"])
-    np.testing.assert_array_equal(logged, raw[: len(logged)])
+    # Both are the run's first ticks. The recording writes whole blocks of 250 rows, so a kill
+    # loses up to one block of it; the viewer's stream goes tick by tick and may be ahead.
+    assert len(logged) - len(raw) < 250
+    n = min(len(logged), len(raw))
+    np.testing.assert_array_equal(logged[:n], raw[:n])
 
 
 def _chunks(rrd: Path, entity: str) -> tuple[int, list[float]]:
