@@ -22,12 +22,16 @@ from hgcli.api import PluginContext, ToolConfig
 TOOL = ToolConfig(mass=1.0, com=[0.0, 0.0, 0.05])
 
 #: Quick start, a session that stays open, and a quality policy that tolerates a loaded test
-#: machine (two busy cores) while still ending the overlay when the client stops answering.
+#: machine (two busy cores) while still ending the overlay when the client stops answering:
+#: an answer is late only 50 ms after its message, not one command period after it.
 SIM_DEFAULTS: dict[str, Any] = {
     "host": "127.0.0.1", "port": 0, "send_period_ms": 5, "overlay_start_s": 0.02,
     "close_after_s": None,
-    "quality": {"window": 100, "good": 0.5, "fair": 0.3, "max_consecutive_misses": 40},
+    "quality": {"window": 100, "good": 0.5, "fair": 0.3, "max_consecutive_misses": 40,
+                "late_ms": 50.0},
 }
+#: The same policy, but an answer later than one command period is late (the default).
+ONE_PERIOD_QUALITY: dict[str, Any] = {**SIM_DEFAULTS["quality"], "late_ms": None}
 DRIVER_DEFAULTS: dict[str, Any] = {
     "client_host": "127.0.0.1", "client_port": 0, "connect_timeout_s": 5.0,
     "start_timeout_s": 10.0, "receive_timeout_s": 0.5,

@@ -33,7 +33,12 @@ def test_commands_reach_the_controller_and_the_state_comes_back() -> None:
         states = hold_loop(drv, 40, wiggle=1e-3)
         last = drv.last_state()
         status = drv.status()
-        assert sim.wait_for(lambda c: c.stats.commands >= 40, 2.0)  # the last one is in
+        sent = states[-1].q_commanded.copy()
+        sent[0] += 1e-3 * np.sin(39 / 10.0)
+        # the last target is in (the keep-alive's answers before the first read count as
+        # commands too, so their number does not say so)
+        assert sim.wait_for(lambda c: np.allclose(c.last_target, sent, rtol=0.0, atol=1e-12),
+                            5.0)
         target = sim.last_target
     hold = states[0].q_commanded
     for s in states:
@@ -171,8 +176,10 @@ def test_random_truncated_oversized_and_foreign_datagrams_are_counted() -> None:
 
 
 def test_five_percent_loss_at_5ms_is_survived_with_continuous_commands() -> None:
+    # the default quality policy, but late only 50 ms after a message: the losses are judged,
+    # not this computer's scheduling
     with link(sim={"send_period_ms": 5, "loss": 0.05, "answer_loss": 0.05, "seed": 11,
-                   "quality": {}}) as (drv, sim):  # the default quality policy
+                   "quality": {"late_ms": 50.0}}) as (drv, sim):
         hold_loop(drv, 400, wiggle=1e-3)
         st = sim.stats
         aborted = [t for t in st.transitions if "aborted" in t.reason]

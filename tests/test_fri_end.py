@@ -154,7 +154,8 @@ def test_an_application_that_does_not_watch_the_output_is_left_uncleanly() -> No
 
 
 def test_answering_goes_on_between_overlays_and_a_second_overlay_is_commanded() -> None:
-    with link(sim={"overlays": 2, "overlay_duration_s": 0.5, "overlay_start_s": 0.3}
+    # the second overlay starts 1 s after the first ended: the check below has 0.85 s to spare
+    with link(sim={"overlays": 2, "overlay_duration_s": 0.5, "overlay_start_s": 1.0}
               ) as (drv, sim):
         with pytest.raises(SessionEndedError, match="left COMMANDING_ACTIVE for MONITORING_READY"):
             hold_loop(drv, 1000, wiggle=1e-3)
@@ -167,7 +168,7 @@ def test_answering_goes_on_between_overlays_and_a_second_overlay_is_commanded() 
     path = [f"{t.previous.name}->{t.state.name}" for t in sim.stats.transitions]
     assert path.count("COMMANDING_WAIT->COMMANDING_ACTIVE") == 2
     assert "MONITORING_READY->MONITORING_WAIT" not in path  # the quality held between them
-    assert status["overlays"] == 2 and states[0].time > 0.8
+    assert status["overlays"] == 2 and states[0].time > 1.4  # 0.5 s commanded, 1 s between
     assert np.array_equal(states[0].q_commanded, states[-1].q_commanded)
 
 

@@ -46,16 +46,18 @@ def _mujoco_sim(client_port: int, scenario: str | None = None, **cfg: object) ->
 
 def test_the_controller_ending_the_overlay_ends_the_guide_run_cleanly(tmp_path: Path) -> None:
     port = free_udp_port()
-    sim = _mujoco_sim(port, overlay_duration_s=1.0)
+    # lockstep: every cycle of the overlay waits for its answer, so the client misses none
+    sim = _mujoco_sim(port, overlay_duration_s=1.0, lockstep=True)
     with sim:
         summary = _guide(tmp_path, sim, port)
     assert summary["ok"]  # a normal end of the session: exit code 0
     assert re.fullmatch(r"robot: controller left COMMANDING_ACTIVE for MONITORING_READY "
                         r"\(quality (GOOD|EXCELLENT)\): the overlay has ended", summary["reason"])
     rec = read_recording(tmp_path / "recording.csv")
-    # 1 s of overlay at a 5 ms send period: 200 cycles; 195-200 answered on a quiet machine,
-    # 140 at load 5 (the client misses the cycles it is late for): the run lasted the overlay
-    assert len(rec) == summary["ticks"] and 100 <= summary["ticks"] <= 205
+    # 1 s of overlay at a 5 ms send period: 200 cycles, each answered in lockstep; the loop
+    # commands 199 of them, the first 40 in the check of the tool at rest before its ticks:
+    # the run lasted the overlay
+    assert len(rec) == summary["ticks"] and 150 <= summary["ticks"] <= 160
     assert json.loads((tmp_path / "summary.json").read_text())["ticks"] == summary["ticks"]
     assert summary["path_length_mm"] < 1.0  # hands off: it held still
     robot = summary["status"]["robot"]

@@ -42,7 +42,7 @@ rpy_deg = [0.0, 0.0, 0.0]
 def _config(tmp: Path, sim: ControllerSim, port: int) -> Path:
     path = tmp / "iiwa.toml"
     path.write_text(f"controller_port = {sim.address[1]}\nclient_port = {port}\n"
-                    'client_host = "127.0.0.1"\n', encoding="utf-8")
+                    'client_host = "127.0.0.1"\nreceive_timeout_s = 1.0\n', encoding="utf-8")
     return path
 
 
@@ -72,7 +72,8 @@ def test_hg_guide_without_rate_runs_at_the_send_period(tmp_path: Path,
     from hgcli.cli.main import main
 
     port = free_udp_port()
-    sim = _sim(port, send_period_ms=5, overlay_duration_s=0.5)
+    # lockstep: every cycle of the overlay is a tick, however this computer schedules the loop
+    sim = _sim(port, send_period_ms=5, overlay_duration_s=0.5, lockstep=True)
     tool = tmp_path / "feather.toml"
     tool.write_text(LIGHT_TOOL, encoding="utf-8")
     with sim:

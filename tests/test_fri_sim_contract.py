@@ -16,7 +16,7 @@ from collections.abc import Callable
 
 import numpy as np
 import pytest
-from fri_link import free_udp_port, sim_config
+from fri_link import ONE_PERIOD_QUALITY, free_udp_port, sim_config
 from hg_fri_sim.controller_sim import ControllerSim
 from hg_iiwa.codec import Framing, decode_monitoring, encode_command
 from hg_iiwa.messages import Command, Monitoring, Quality, SessionState
@@ -173,7 +173,7 @@ def test_cartesian_pose_mode_is_refused_cleanly(capsys: pytest.CaptureFixture[st
 
 def test_a_client_that_answers_late_never_gets_an_overlay() -> None:
     client = Client(delay_s=0.008)  # 8 ms after each message, at a 5 ms send period
-    sim = controller(client)
+    sim = controller(client, quality=ONE_PERIOD_QUALITY)
     with sim:
         client.run(sim, lambda c: False, 0.6)
     st = sim.stats
@@ -189,7 +189,7 @@ def test_a_client_that_becomes_late_loses_the_overlay() -> None:
         return kuka_like(msg, n)
 
     client = Client(answer)
-    sim = controller(client)
+    sim = controller(client, quality=ONE_PERIOD_QUALITY)
     with sim:
         aborted = client.run(sim, not_commanding, 5.0)
     assert aborted and any(r.startswith("overlay aborted: quality") for r in reasons(sim))
@@ -242,7 +242,8 @@ def test_quality_labels_agree_with_the_session_state() -> None:
 
 def test_measure_only_labels_agree_with_the_session_state_too() -> None:
     client = Client(delay_s=0.006)  # late, but measure-only: the overlay runs
-    sim = controller(client, abort_on_quality=False, overlay_start_s=None)
+    sim = controller(client, abort_on_quality=False, overlay_start_s=None,
+                     quality=ONE_PERIOD_QUALITY)
     with sim:
         client.run(sim, lambda c: False, 0.4)
     assert all(m.quality < Quality.GOOD for m in client.seen

@@ -429,11 +429,17 @@ def test_no_hardware_bias_unless_asked(ctx, robot, kinematics) -> None:  # type:
 def test_hardware_bias_is_compensated_in_other_poses(ctx, kinematics) -> None:  # type: ignore[no-untyped-def]
     # The sensor has its own offset, unknown to the tool config; the bias hides it and the
     # tool's weight at the start pose. In another pose, compensation must still give the hand.
+    import time
+
     tool = ctx.tool.parameters()
     offset = np.array([1.5, -0.7, 2.0, 0.05, -0.02, 0.03])
     with FlangeRobot(ctx, kinematics, offset) as robot:
         with embedded(ctx, robot, hardware_bias=True, bias_settle=0.05) as src:
-            commands = [r.command for r, _ in src.sim.requests]  # type: ignore[union-attr]
+            assert src.sim is not None
+            deadline = time.monotonic() + 10.0
+            while len(src.sim.requests) < 2 and time.monotonic() < deadline:
+                time.sleep(0.005)  # the sensor's request thread takes the bias request
+            commands = [r.command for r, _ in src.sim.requests]
             reads(src, robot, kinematics, 2)  # at the bias pose
             q = robot.last_state().q.copy()
             q[5] += 0.6

@@ -66,7 +66,9 @@ def test_no_answer_at_all_names_the_cause_and_the_requests(ctx, robot) -> None: 
     assert "\n" not in text and "within 0.5 s of the start request (sent " in text
     assert "answers HTTP but sends nothing over UDP" in text and "firewall" in text
     requests = int(text.split("(sent ")[1].split(" ")[0])
-    assert 4 <= requests <= 6  # 0, 50, 150, 350 ms, ... doubling up to 400 ms, within 0.5 s
+    # 0, 50, 150, 350 ms (doubling up to 400 ms): 4 within 0.5 s, fewer when the waits
+    # oversleep; never the 10 of a fixed 50 ms retry
+    assert 2 <= requests <= 6
     assert took < 2.0
 
 

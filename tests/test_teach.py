@@ -104,7 +104,8 @@ def test_dwell_trigger_pure() -> None:
 
 def test_key_trigger_reads_lines() -> None:
     keys = KeyTrigger(io.StringIO("\n\nx \n")).start()
-    time.sleep(0.2)
+    keys._thread.join(10.0)  # the reader ends at the end of the stream
+    assert not keys._thread.is_alive()
     assert [keys.pending() for _ in range(5)] == [1, 1, 1, 1, 0]
     keys.close()
 

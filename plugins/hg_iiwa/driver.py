@@ -125,7 +125,7 @@ class IiwaDriver(RobotDriver):
         self._ramp: StopRamp | None = None  # what the keep-alive answers commanding messages with
         self._state: RobotState | None = None
         self._active = False  # commanding an overlay that is in COMMANDING_ACTIVE
-        self._ended: str | None = None  # why the run stopped (last reason, for the status)
+        self._ended: str | None = None  # why the run stopped (the first failure, else the last end)
         self._ended_normally = False
         self._stopped = False  # a stop to raise to the caller (a normal end: raised once)
         self._clean = True  # no connection problem made the controller end an overlay
@@ -474,9 +474,10 @@ class IiwaDriver(RobotDriver):
             self._prev_command = msg.ipo.q_ipo
 
     def _record(self, reason: str, normal: bool = False) -> None:
-        """Note why the run stops (a failure is never overwritten by a normal end), unless
-        :meth:`close` is ending the session."""
-        if self._ending or (self._stopped and not self._ended_normally and normal):
+        """Note why the run stops, unless :meth:`close` is ending the session. The first
+        failure is kept: what follows it (the controller ending the overlay, silence) is its
+        consequence; a normal end not yet raised gives way to a failure."""
+        if self._ending or (self._stopped and not self._ended_normally):
             return
         if self._ended != reason:
             log.info("iiwa: stopped: %s", reason)  # the caller shows the reason
