@@ -268,9 +268,15 @@ class HoldConfig(Strict):
     )
 
     link_estimate_cutoff_hz: float = Field(
-        2.0, gt=0.0, le=100.0,
+        3.0, gt=0.0, le=100.0,
         description="[Hz] low-pass of the joint torques in the link-side estimate (below the "
-        "transmission's resonance, about 10 Hz)",
+        "arm's lowest elastic mode, 5-8 Hz on an iiwa 7 carrying a tool)",
+    )
+    link_estimate_filter: Literal["first-order", "butterworth"] = Field(
+        "butterworth",
+        description="that low-pass: butterworth (second order, eq. (E2): it falls at 40 dB "
+        "a decade past the cutoff, where the arm's mode stretched out would ring with a "
+        "first-order one) or first-order",
     )
 
     @field_validator("joint_stiffness")

@@ -6,7 +6,7 @@ import logging
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -183,26 +183,61 @@ def joint_estimate(
     if robot.joint_sensing != "motor" or not cfg.hold.link_estimate:
         return None
     return LinkSideJoints(
-        joint_stiffness(cfg, limits), cfg.hold.link_estimate_cutoff_hz, 1.0 / cfg.rate_hz
+        joint_stiffness(cfg, limits),
+        cfg.hold.link_estimate_cutoff_hz,
+        1.0 / cfg.rate_hz,
+        cfg.hold.link_estimate_filter,
     )
 
 
 class LinkSideJoints:
-    """The link-side joints from a motor-sensing robot's states, tick by tick
-    (:func:`hgcli.core.elasticity.filtered_link_positions`)."""
+    """The link-side joints from a motor-sensing robot's states, tick by tick: eq. (E1) with
+    the joint torques low-passed, by a first-order filter
+    (:func:`hgcli.core.elasticity.filtered_link_positions`) or a second-order Butterworth one
+    (:func:`hgcli.core.elasticity.butterworth_step`, eq. (E2))."""
 
-    def __init__(self, stiffness: np.ndarray, cutoff_hz: float, dt: float) -> None:
+    def __init__(
+        self,
+        stiffness: np.ndarray,
+        cutoff_hz: float,
+        dt: float,
+        kind: Literal["first-order", "butterworth"] = "first-order",
+    ) -> None:
         self.stiffness = stiffness
+        self.kind = kind
         self.gain = elasticity.lowpass_gain(cutoff_hz, dt)
+        self.phi = elasticity.butterworth_coefficients(cutoff_hz, dt)
         self.tau: np.ndarray | None = None
+        self._state: tuple[list[float], list[float], list[float]] | None = None
 
     def __call__(self, state: RobotState) -> np.ndarray:
+        if self.kind == "butterworth":
+            return self._butterworth(state)
         if self.tau is None:  # start from the first reading: no jump of the estimate
             self.tau = np.asarray(state.tau_measured, dtype=float).copy()
         q, self.tau = elasticity.filtered_link_positions(
             state.q, self.tau, state.tau_measured, self.stiffness, self.gain
         )
         return q
+
+    def _butterworth(self, state: RobotState) -> np.ndarray:
+        """Eq. (E2) then (E1), joint by joint on Python floats: the products and sums of
+        :func:`~hgcli.core.elasticity.butterworth_step` and
+        :func:`~hgcli.core.elasticity.link_positions` in their order, so the same bits
+        (tests/test_elasticity.py), in half the time of seven-element numpy calls."""
+        u = np.asarray(state.tau_measured, dtype=float).tolist()
+        if self._state is None:  # start from the first reading, at rest: no jump
+            k = np.broadcast_to(np.asarray(self.stiffness, dtype=float), (len(u),)).tolist()
+            self._state = (list(u), [0.0] * len(u), k)
+        tau, rate, k = self._state
+        p11, p12, p21, p22 = self.phi
+        q = np.asarray(state.q, dtype=float).tolist()
+        for i, ui in enumerate(u):
+            e, r = tau[i] - ui, rate[i]
+            tau[i] = t = ui + p11 * e + p12 * r
+            rate[i] = p21 * e + p22 * r
+            q[i] = q[i] + t / k[i]
+        return np.array(q)
 
 
 def make_kinematics(tool: ToolConfig, model_path: Path | None = None) -> Kinematics:

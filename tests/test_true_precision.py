@@ -148,13 +148,49 @@ def test_the_hold_with_the_servo_lag_fed_forward_is_stable(
     assert np.abs(p - p[0]).max() < 0.02e-3
 
 
+def _ring_mm(rec, window: float = 0.25) -> float:  # type: ignore[no-untyped-def]
+    """The largest peak-to-peak motion of the true TCP along a base axis over the run's last
+    ``window`` seconds [mm]: what is left of a ring after the hand let go."""
+    last = rec.time >= rec.time[-1] - window
+    return float(np.ptp(rec.true_tcp_position[last], axis=0).max() * 1e3)
+
+
+@pytest.mark.slow
+def test_the_hold_is_stable_with_the_arm_stretched_out(tmp_path: Path) -> None:
+    """The 200 mm push along +x ends with the elbow stretched (A4 -37 deg, sigma_min 0.10),
+    where the arm's lowest mode falls to 5.3 Hz; the hand lets go, and for 1.5 s the hold alone
+    keeps the tool, on seed 0's twin with its joints, servos and lags identified (as the sweep
+    worst-case does). With the link-side estimate's Butterworth 3 Hz low-pass the release's
+    ring dies out: measured 0.061 mm peak to peak just after the release, 0.014 mm in the run's
+    last 0.25 s. Negative control: the first-order 2 Hz low-pass shipped before passes 0.35 of
+    the mode's motion with 69 deg of lag, and the ring grows, 0.272 to 0.337 mm."""
+    from hgcli.calibration import arm
+    from hgcli.calibration.hold import Bench
+    from hgcli.config import guide_config_path
+
+    guide_cfg = session.load_guide_config(guide_config_path("ft"))
+    bench = Bench("sim", "ft", session.load_tool("default"), REALISTIC, {}, seed=0)
+    hold = arm.identify(bench, guide_cfg, {"twin": {"fixture": True}}).hold_values()
+    summary, rec = guide(tmp_path / "shipped", scenario="push-x", robot_options=REALISTIC,
+                         guide_overrides={"hold": hold})  # fmt: skip
+    assert summary["reason"] == "scenario complete"
+    assert rec.meta["guide"]["hold"]["link_estimate_filter"] == "butterworth"
+    assert _ring_mm(rec) < 0.03  # measured 0.014 mm
+    first_order = {**hold, "link_estimate_filter": "first-order", "link_estimate_cutoff_hz": 2.0}
+    _, ringing = guide(tmp_path / "first-order", scenario="push-x", robot_options=REALISTIC,
+                       guide_overrides={"hold": first_order})  # fmt: skip
+    assert _ring_mm(ringing) > 0.15  # measured 0.337 mm
+
+
 @pytest.mark.slow
 def test_a_hold_gain_beyond_the_margin_rings(tmp_path: Path) -> None:
-    """Negative control of the stability test: at 30 /s the link-side loop rings up under the
-    paper push (measured 2.7 mm true; 20 /s: 0.12 mm, 10 /s: 0.11 mm)."""
+    """Negative control of the stability test: at 80 /s the link-side loop rings up under the
+    paper push (measured 2.71 mm true, 13 group switches; 60 /s: 0.385 mm, 40 /s: 0.145 mm,
+    10 /s: 0.12 mm). With the first-order 2 Hz low-pass of the link-side estimate shipped
+    before, 30 /s rang already (2.7 mm)."""
     summary, _ = guide(tmp_path, robot_options=REALISTIC,
-                       guide_overrides={"hold": {"gain_linear": 30.0, "gain_angular": 30.0}})
-    assert true_cross(summary) > 0.5
+                       guide_overrides={"hold": {"gain_linear": 80.0, "gain_angular": 80.0}})
+    assert true_cross(summary) > 1.0
 
 
 @pytest.mark.slow

@@ -34,6 +34,42 @@ def lowpass_gain(cutoff_hz: float, dt: float) -> float:
     return float(1.0 - np.exp(-2.0 * np.pi * cutoff_hz * dt))
 
 
+def butterworth_coefficients(cutoff_hz: float, dt: float) -> tuple[float, float, float, float]:
+    """The transition matrix ``Phi`` (row by row: p11, p12, p21, p22) of a second-order
+    Butterworth low-pass of ``cutoff_hz`` sampled every ``dt`` [s], exact for an input held over
+    the period (zero-order hold).
+
+    The filter is y'' + 2 zeta w y' + w^2 y = w^2 u with w = 2 pi cutoff and zeta = 1 / sqrt(2)
+    (no overshoot, flat to the cutoff), its state x = (y, y'). With A its matrix, Phi = e^{A dt}
+    = e^{-zeta w dt} (cos(w_d dt) I + sin(w_d dt) / w_d (A + zeta w I)), w_d = w sqrt(1 - zeta^2),
+    and, since a held input u is the state (u, 0) at rest, one period is
+
+        x_{k+1} = (u_k, 0) + Phi (x_k - (u_k, 0))                                         (E2)
+    """
+    w = 2.0 * np.pi * cutoff_hz
+    zeta = 1.0 / np.sqrt(2.0)
+    wd = w * np.sqrt(1.0 - zeta * zeta)
+    decay = np.exp(-zeta * w * dt)
+    c, s = np.cos(wd * dt), np.sin(wd * dt) / wd
+    # A + zeta w I = [[zeta w, 1], [-w^2, -zeta w]]
+    return (
+        float(decay * (c + s * zeta * w)),
+        float(decay * s),
+        float(-decay * s * w * w),
+        float(decay * (c - s * zeta * w)),
+    )
+
+
+def butterworth_step(
+    y: Array, rate: Array, u: Array, phi: tuple[float, float, float, float]
+) -> tuple[Array, Array]:
+    """One period of eq. (E2) for each element of ``u``: the filtered value ``y`` and its rate
+    of change ``rate`` after the input ``u`` was held for the period."""
+    p11, p12, p21, p22 = phi
+    e = y - u
+    return u + p11 * e + p12 * rate, p21 * e + p22 * rate
+
+
 def filtered_link_positions(
     q_motor: Array, tau_filtered: Array, tau_transmission: Array, stiffness: Array, gain: float
 ) -> tuple[Array, Array]:
