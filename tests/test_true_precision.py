@@ -78,8 +78,8 @@ def test_paper_push_is_precise_by_the_truth(tmp_path: Path) -> None:
     summary, _ = guide(tmp_path / "now", robot_options=REALISTIC)
     assert summary["reason"] == "scenario complete"
     assert summary["truth"] is True
-    assert true_cross(summary) < 0.25  # measured 0.121 mm
-    assert summary["true_max_rotation_deg"] < 0.15  # measured 0.064 deg
+    assert true_cross(summary) < 0.25  # measured 0.120 mm
+    assert summary["true_max_rotation_deg"] < 0.15  # measured 0.063 deg
     before, _ = guide(tmp_path / "before", robot_options=REALISTIC, guide_overrides=BEFORE)
     assert true_cross(before) > 0.3  # negative control: measured 0.377 mm
 
@@ -161,9 +161,9 @@ def test_the_hold_is_stable_with_the_arm_stretched_out(tmp_path: Path) -> None:
     where the arm's lowest mode falls to 5.3 Hz; the hand lets go, and for 1.5 s the hold alone
     keeps the tool, on seed 0's twin with its joints, servos and lags identified (as the sweep
     worst-case does). With the link-side estimate's Butterworth 3 Hz low-pass the release's
-    ring dies out: measured 0.061 mm peak to peak just after the release, 0.014 mm in the run's
+    ring dies out: measured 0.057 mm peak to peak just after the release, 0.013 mm in the run's
     last 0.25 s. Negative control: the first-order 2 Hz low-pass shipped before passes 0.35 of
-    the mode's motion with 69 deg of lag, and the ring grows, 0.272 to 0.337 mm."""
+    the mode's motion with 69 deg of lag, and the ring grows, 0.272 to 0.346 mm."""
     from hgcli.calibration import arm
     from hgcli.calibration.hold import Bench
     from hgcli.config import guide_config_path
@@ -175,11 +175,11 @@ def test_the_hold_is_stable_with_the_arm_stretched_out(tmp_path: Path) -> None:
                          guide_overrides={"hold": hold})  # fmt: skip
     assert summary["reason"] == "scenario complete"
     assert rec.meta["guide"]["hold"]["link_estimate_filter"] == "butterworth"
-    assert _ring_mm(rec) < 0.03  # measured 0.014 mm
+    assert _ring_mm(rec) < 0.03  # measured 0.013 mm
     first_order = {**hold, "link_estimate_filter": "first-order", "link_estimate_cutoff_hz": 2.0}
     _, ringing = guide(tmp_path / "first-order", scenario="push-x", robot_options=REALISTIC,
                        guide_overrides={"hold": first_order})  # fmt: skip
-    assert _ring_mm(ringing) > 0.15  # measured 0.337 mm
+    assert _ring_mm(ringing) > 0.15  # measured 0.346 mm
 
 
 @pytest.mark.slow

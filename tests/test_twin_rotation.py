@@ -61,7 +61,7 @@ def test_a_push_three_centimetres_off_the_grip_does_not_tilt_the_tool(tmp_path: 
     summary, rec = guide(tmp_path / "now", scenario=scenario, robot_options=REALISTIC)
     assert summary["reason"] == "scenario complete"
     rotation = _true_rotation_deg(rec).max()
-    assert rotation < 0.15, rotation  # measured 0.066 deg (0.05 deg needs identification, below)
+    assert rotation < 0.15, rotation  # measured 0.064 deg (0.05 deg needs identification, below)
     # Negative control: the paper's fixed rotation dead-band reads the 0.45 N·m of the
     # off-centre push as a twist (measured 0.81 deg).
     _, before = guide(
@@ -96,10 +96,10 @@ def test_with_the_arm_identified_a_push_off_the_grip_turns_the_tool_under_the_go
                          guide_overrides={"hold": lagged})  # fmt: skip
     assert summary["reason"] == "scenario complete"
     rotation = _true_rotation_deg(rec).max()
-    assert rotation < 0.05, rotation  # measured 0.032 deg
+    assert rotation < 0.05, rotation  # measured 0.034 deg
     _, without = guide(tmp_path / "no-lag", scenario=scenario, robot_options=REALISTIC,
                        guide_overrides={"hold": hold})  # fmt: skip
-    assert _true_rotation_deg(without).max() > 0.05  # measured 0.060 deg
+    assert _true_rotation_deg(without).max() > 0.05  # measured 0.058 deg
 
 
 def _rotation_start_s(rec: Recording, level: float) -> tuple[float, float]:
@@ -142,14 +142,14 @@ def test_a_bent_tools_spin_keeps_its_axis(tmp_path: Path, monkeypatch: pytest.Mo
     spun = _true_rotation_deg(rec).max()
     assert spun > 40.0, spun
     swing = _axis_swing_deg(rec)
-    # measured 0.073 deg on the shipped arm (the 0.05 deg goal is met once the arm is
-    # identified: the next test). The bound lies between it and the negative control's 0.130
+    # measured 0.076 deg on the shipped arm (the 0.05 deg goal is met once the arm is
+    # identified: the next test). The bound lies between it and the negative control's 0.127
     # deg: the twin is deterministic, and a 2x margin either way would not part them.
     assert swing < 0.10, swing
     assert summary["group_switches"] == 0
     # Negative control of the rotation's inertia (eq. (13), ``rotation.inertia``): without it
     # the angular velocity follows every change of the hand's moment at once, and the jolts
-    # ring the arm (measured 0.130 deg).
+    # ring the arm (measured 0.127 deg).
     plain = {"rotation": {"inertia": 0.0}}
     latched, rec = guide(tmp_path / "no-inertia", scenario=scenario, tool=str(BENT_TOOL),
                          robot_options=REALISTIC, guide_overrides=plain)
@@ -171,7 +171,7 @@ def test_with_the_arm_identified_a_bent_tools_spin_keeps_its_axis_under_the_goal
     tmp_path: Path,
 ) -> None:
     """Seed 3's twin identified as in the test of the push off the grip: the 60 deg spin of
-    the bent tool swings its axis less than the 0.05 deg goal (measured 0.028 deg; seeds 0-4
+    the bent tool swings its axis less than the 0.05 deg goal (measured 0.029 deg; seeds 0-4
     0.026-0.034 deg, docs/control.md). Negative control: the same arm without the rotation's
     inertia swings it past the goal (measured 0.061 deg)."""
     from hgcli import session
@@ -188,7 +188,7 @@ def test_with_the_arm_identified_a_bent_tools_spin_keeps_its_axis_under_the_goal
     assert summary["reason"] == "scenario complete"
     assert _true_rotation_deg(rec).max() > 40.0
     swing = _axis_swing_deg(rec)
-    assert swing < 0.045, swing  # measured 0.028 deg
+    assert swing < 0.045, swing  # measured 0.029 deg
     _, rec = guide(tmp_path / "no-inertia", scenario=scenario, tool=str(BENT_TOOL),
                    robot_options=REALISTIC, seed=3,
                    guide_overrides={"hold": hold, "rotation": {"inertia": 0.0}})
@@ -222,14 +222,14 @@ def _tilt_twist(tmp_path: Path, name: str, tool: str, direction: str,
 
 def test_a_bent_tools_tilt_twists_it_no_more_than_a_straight_tools(tmp_path: Path) -> None:
     # 25 deg tilts about the two base axes perpendicular to each tool's axis at the start
-    # (straight: down, -z; bent: along -x). Measured: straight 0.090 deg (about x) and 0.424
-    # (about y); bent 0.019 (about y) and 0.049 (about z).
+    # (straight: down, -z; bent: along -x). Measured: straight 0.087 deg (about x) and 0.418
+    # (about y); bent 0.019 (about y) and 0.050 (about z).
     straight = max(_tilt_twist(tmp_path, f"straight{i}", "default", d)
                    for i, d in enumerate(["[1.0, 0.0, 0.0]", "[0.0, 1.0, 0.0]"]))
     bent = max(_tilt_twist(tmp_path, f"bent{i}", str(BENT_TOOL), d)
                for i, d in enumerate(["[0.0, 1.0, 0.0]", "[0.0, 0.0, 1.0]"]))
     assert bent <= straight, (bent, straight)
-    assert bent < 0.2  # measured 0.049 deg (0.189 without the rotation's inertia)
+    assert bent < 0.2  # measured 0.050 deg (0.189 without the rotation's inertia)
     # Negative control: the plain admittance turns the bent tool with the hand's stray moments
     # (measured 2.02 deg about its axis during the same tilt about z).
     free = _tilt_twist(tmp_path, "free", str(BENT_TOOL), "[0.0, 0.0, 1.0]", {"mode": "free"})
