@@ -40,7 +40,8 @@ def butterworth_coefficients(cutoff_hz: float, dt: float) -> tuple[float, float,
     the period (zero-order hold).
 
     The filter is y'' + 2 zeta w y' + w^2 y = w^2 u with w = 2 pi cutoff and zeta = 1 / sqrt(2)
-    (no overshoot, flat to the cutoff), its state x = (y, y'). With A its matrix, Phi = e^{A dt}
+    (maximally flat: no peak in its gain; a step overshoots by e^{-pi}, 4.3 %), its state
+    x = (y, y'). With A its matrix, Phi = e^{A dt}
     = e^{-zeta w dt} (cos(w_d dt) I + sin(w_d dt) / w_d (A + zeta w I)), w_d = w sqrt(1 - zeta^2),
     and, since a held input u is the state (u, 0) at rest, one period is
 
