@@ -201,12 +201,14 @@ class LinkSideJoints:
         stiffness: np.ndarray,
         cutoff_hz: float,
         dt: float,
-        kind: Literal["first-order", "butterworth"] = "first-order",
+        kind: Literal["first-order", "butterworth"],
     ) -> None:
         self.stiffness = stiffness
         self.kind = kind
-        self.gain = elasticity.lowpass_gain(cutoff_hz, dt)
-        self.phi = elasticity.butterworth_coefficients(cutoff_hz, dt)
+        if kind == "butterworth":
+            self.phi = elasticity.butterworth_coefficients(cutoff_hz, dt)
+        else:
+            self.gain = elasticity.lowpass_gain(cutoff_hz, dt)
         self.tau: np.ndarray | None = None
         self._state: tuple[list[float], list[float], list[float]] | None = None
 
