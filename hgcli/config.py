@@ -339,7 +339,13 @@ class HoldConfig(Strict):
         2.0, gt=0.0, le=50.0, description="low-pass while guided [Hz]"
     )
     feedforward_rest_cutoff_hz: float = Field(
-        0.2, gt=0.0, le=50.0, description="low-pass while nothing moves [Hz]"
+        10.0, gt=0.0, le=50.0, description="low-pass while nothing moves [Hz]"
+    )
+    feedforward_hand_force: float = Field(
+        0.5, ge=0.0,
+        description="[N] while nothing moves, a hand force at or under this is no hand: the "
+                    "feed-forward takes the tool's modelled weight only (all of the hand from "
+                    "twice this on); 0: the measured wrench always",
     )
 
 

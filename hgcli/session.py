@@ -93,6 +93,7 @@ def control_params(
                 joint_stiffness=feedforward_stiffness(cfg, limits),
                 cutoff_hz=cfg.hold.feedforward_cutoff_hz,
                 rest_cutoff_hz=cfg.hold.feedforward_rest_cutoff_hz,
+                hand_force=cfg.hold.feedforward_hand_force,
             )
             if cfg.hold.deflection_feedforward
             else None

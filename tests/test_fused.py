@@ -159,7 +159,14 @@ def params_strategy(draw, base):
     )
     feedforward = draw(
         st.sampled_from(
-            [None, FeedforwardParams(np.full(n, 1e4)), FeedforwardParams(np.full(n, 300.0))]
+            [
+                None,
+                FeedforwardParams(np.full(n, 1e4)),
+                FeedforwardParams(np.full(n, 300.0)),
+                # eq. (F1) off, and a hand force that the draws straddle (0.5-30 N)
+                FeedforwardParams(np.full(n, 1e4), 2.0, 0.2, hand_force=0.0),
+                FeedforwardParams(np.full(n, 1e4), 5.0, 50.0, hand_force=8.0),
+            ]
         )
     )
     servo_lag = draw(

@@ -154,11 +154,15 @@ class FeedforwardParams:
         joint_stiffness: K [N·m/rad], one entry per joint.
         cutoff_hz: low-pass of the wrench while something moves [Hz].
         rest_cutoff_hz: the same while the admittance twist is zero [Hz].
+        hand_force: while nothing moves, a hand force [N] at or under this is no hand: the
+            feed-forward's wrench goes to the tool's modelled weight (eq. (F1)); 0: the
+            measured wrench always.
     """
 
     joint_stiffness: Array
     cutoff_hz: float = 2.0  # [Hz]
-    rest_cutoff_hz: float = 0.2  # [Hz]
+    rest_cutoff_hz: float = 10.0  # [Hz]
+    hand_force: float = 0.5  # [N]
 
 
 @dataclass(frozen=True)

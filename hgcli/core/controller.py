@@ -70,6 +70,7 @@ __all__ = [
     "command_scale",
     "deflection",
     "feedforward",
+    "hand_share",
     "hold_twist",
     "initial_state",
     "joint_motion",
@@ -436,9 +437,25 @@ def joint_motion(
     return JointMotion(qdot_task * scale, scale, sol.sigma_min, sol.damping)
 
 
+def hand_share(hand_force: float, threshold: float) -> float:
+    """Eq. (F1): how much of the hand's wrench the feed-forward takes while nothing moves.
+
+    s = clip(|f_h| / f_0 - 1, 0, 1): none at or under f_0 (``threshold``), all of it from
+    2 f_0 on, a ramp between so that the feed-forward never steps. A hand force that small
+    is the sensor's noise and drift or a calibration's residual, not a hand, and a hand that
+    lets go takes its deflection with it: the arm springs back while its last newtons fade in
+    about 25 ms, far faster than a slow low-pass of the measured wrench follows
+    (docs/control.md, "The release"). ``threshold`` 0: s = 1 always.
+    """
+    if threshold <= 0.0:
+        return 1.0
+    return min(1.0, max(0.0, hand_force / threshold - 1.0))
+
+
 def feedforward(
     filtered: Array | None,
     wrench_unbiased: Array,
+    hand: Array,
     kin: KinematicsSnapshot,
     moving: bool,
     params: FeedforwardParams,
@@ -446,25 +463,34 @@ def feedforward(
 ) -> tuple[Array, Array]:
     """Stage 7: low-pass the wrench, and the joint deflection it causes, K^-1 J^T w.
 
-    A first-order filter, w_f += (1 - exp(-2 pi f_c dt)) (w - w_f), with f_c the guided cutoff
-    while something moves and the slower rest cutoff otherwise (the tool's inertial reaction is
-    fast; cancelling it with the loop's delay would destabilise the servo, and at rest sensor
-    noise would jitter a held pose).
+    A first-order filter, w_f += (1 - exp(-2 pi f_c dt)) (w_t - w_f), with f_c the guided
+    cutoff while something moves and the rest cutoff otherwise. The guided one is slow: the
+    tool's inertial reaction is in the reading, and cancelling it through the loop's delay
+    would ring the arm's lowest mode. While something moves the target w_t is the measured
+    wrench; while nothing moves it is the tool's modelled weight and the share s of eq. (F1)
+    of the hand's wrench, w_t = w - (1 - s) w_h: with the hand off, nothing of the sensor's
+    noise or drift, nor of the arm's ringing, reaches a held pose.
 
     Args:
         filtered: the filtered wrench of the previous tick (``None``: start from this one).
         wrench_unbiased: this tick's reading without bias, [f; tau] in the sensor frame.
+        hand: this tick's hand wrench (the reading compensated, eq. (1)-(6)), [f; tau] in
+            the sensor frame, the moment about its origin.
         kin: kinematics at the measured joints.
         moving: whether the admittance twist is non-zero.
-        params: stiffness and cutoffs.
+        params: stiffness, cutoffs and the hand force of eq. (F1).
         dt: the control period [s].
 
     Returns:
         The filtered wrench and the deflection [rad] to subtract from the command.
     """
-    cutoff = params.cutoff_hz if moving else params.rest_cutoff_hz
+    if moving:
+        cutoff, target = params.cutoff_hz, wrench_unbiased
+    else:
+        s = hand_share(norm(hand[:3]), params.hand_force)
+        cutoff, target = params.rest_cutoff_hz, wrench_unbiased - (1.0 - s) * hand
     alpha = 1.0 - np.exp(-2.0 * np.pi * cutoff * dt)
-    ff = wrench_unbiased if filtered is None else filtered + alpha * (wrench_unbiased - filtered)
+    ff = target if filtered is None else filtered + alpha * (target - filtered)
     return ff, deflection(kin, ff, params.joint_stiffness)
 
 
@@ -552,7 +578,9 @@ def step(
     translating, rotating = bool(v.any()), bool(w.any())
     if params.feedforward is not None:
         w_now = _unbiased(wrench_in_sensor, params.tool)
-        ff, deflected = feedforward(ff, w_now, kin, translating or rotating, params.feedforward, dt)
+        ff, deflected = feedforward(
+            ff, w_now, hand.as_array(), kin, translating or rotating, params.feedforward, dt
+        )
         q_command = q_cmd - deflected
     if params.servo_lag is not None:
         q_command = q_command + servo_lag(motion.qdot, params.servo_lag)

@@ -73,7 +73,8 @@ P_FBCMD = 58  # 1: the hold feedback is the command's pose (step_flange_kernel)
 P_LAG = 59  # 1: servo-lag feed-forward on, eq. (S4)
 P_LAGV = 60  # its smoothing speed [rad/s]
 P_RINERT = 61  # the rotation's inertia i of eq. (13) [kg·m²], 0: eq. (19) as is
-P_JOINTS = 62  # then q_min, q_max, qdot_max, joint_stiffness, lag coulomb, lag velocity: n each
+P_FFHAND = 62  # the hand force f_0 of eq. (F1) [N], 0: the measured wrench always
+P_JOINTS = 63  # then q_min, q_max, qdot_max, joint_stiffness, lag coulomb, lag velocity: n each
 
 # -- state layout: S[...] (ControlState), n-sized blocks after the fixed part ---------------
 S_PREF = 0  # 3
@@ -203,6 +204,7 @@ def pack_params(params: ControlParams, feedback_commanded: bool = False) -> Arra
         P[P_FF] = 1.0
         P[P_FFCUT] = params.feedforward.cutoff_hz
         P[P_FFREST] = params.feedforward.rest_cutoff_hz
+        P[P_FFHAND] = params.feedforward.hand_force
         P[j + 3 * n : j + 4 * n] = params.feedforward.joint_stiffness
     if params.servo_lag is not None:
         P[P_LAG] = 1.0
@@ -947,12 +949,26 @@ def step_kernel(
         out[S_FF + i] = S[S_FF + i]
     out[S_HASFF] = S[S_HASFF]
     if P[P_FF] != 0.0:
-        cutoff = P[P_FFCUT] if (translating or rotating) else P[P_FFREST]
+        # controller.feedforward: the measured wrench while moving; at rest the tool's weight
+        # and the hand's share of eq. (F1), w - (1 - s) w_h
+        keep = 0.0
+        if translating or rotating:
+            cutoff = P[P_FFCUT]
+        else:
+            cutoff = P[P_FFREST]
+            share = 1.0
+            if P[P_FFHAND] > 0.0:
+                h = math.sqrt(hf[0] * hf[0] + hf[1] * hf[1] + hf[2] * hf[2])
+                share = min(1.0, max(0.0, h / P[P_FFHAND] - 1.0))
+            keep = 1.0 - share
         alpha = 1.0 - math.exp(-2.0 * math.pi * cutoff * dt)
         ff = out[S_FF : S_FF + 6]
         for i in range(3):
             now_f = force[i] - P[P_FBIAS + i]
             now_t = torque[i] - P[P_TBIAS + i]
+            if keep != 0.0:
+                now_f = now_f - keep * hf[i]
+                now_t = now_t - keep * ht[i]
             if S[S_HASFF] == 0.0:
                 ff[i] = now_f
                 ff[3 + i] = now_t
