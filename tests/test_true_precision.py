@@ -8,6 +8,7 @@ the controller as it was before the link-side estimate and the grip uncertainty:
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 import numpy as np
@@ -155,6 +156,53 @@ def _ring_mm(rec, window: float = 0.25) -> float:  # type: ignore[no-untyped-def
     return float(np.ptp(rec.true_tcp_position[last], axis=0).max() * 1e3)
 
 
+@functools.cache
+def _seed0_identified() -> dict:
+    """Seed 0's twin: its joints, servos and lags identified (`hg calibrate --joint-stiffness
+    --servo-lag`, the tool in the twin's fixture), as the sweep worst-case does; the `[hold]`
+    values found."""
+    from hgcli.calibration import arm
+    from hgcli.calibration.hold import Bench
+    from hgcli.config import guide_config_path
+
+    guide_cfg = session.load_guide_config(guide_config_path("ft"))
+    bench = Bench("sim", "ft", session.load_tool("default"), REALISTIC, {}, seed=0)
+    return arm.identify(bench, guide_cfg, {"twin": {"fixture": True}}).hold_values()
+
+
+def _spring_back_mm(rec) -> float:  # type: ignore[no-untyped-def]
+    """How far the true TCP moves across the push in the 1 s after the hand's last contact
+    (its true force over 0.5 N), from where it was 0.1 s before it [mm]."""
+    t, p = rec.time, rec.true_tcp_position * 1e3
+    hand = np.linalg.norm(rec.true_hand_wrench_base[:, :3], axis=1)
+    main = int(np.argmax(np.abs(p[-1] - p[0])))
+    cross = [i for i in range(3) if i != main]
+    last = int(np.flatnonzero(hand > 0.5)[-1]) + 1
+    before = int(np.searchsorted(t, t[last] - 0.1))
+    after = (t >= t[last]) & (t <= t[last] + 1.0)
+    return float(np.linalg.norm(p[after][:, cross] - p[before, cross], axis=1).max())
+
+
+@pytest.mark.slow
+def test_a_hand_that_lets_go_takes_its_deflection_with_it(tmp_path: Path) -> None:
+    """The paper push on seed 0's identified twin: the hand's last 2.3 N fade in about 25 ms,
+    and the arm springs back from the deflection they caused. At rest the feed-forward takes
+    the tool's weight and eq. (F1)'s share of the hand, low-passed at 10 Hz: the true TCP
+    moves 0.049 mm across the push in the second after the release. Negative control: the
+    measured wrench low-passed at 0.2 Hz at rest, as shipped before, keeps compensating the
+    hand that has gone for seconds: 0.116 mm (0.262 against 0.143 mm on the push along -y)."""
+    hold = _seed0_identified()
+    summary, rec = guide(tmp_path / "shipped", robot_options=REALISTIC,
+                         guide_overrides={"hold": hold})  # fmt: skip
+    assert summary["reason"] == "scenario complete"
+    assert rec.meta["guide"]["hold"]["feedforward_hand_force"] == 0.5
+    assert _spring_back_mm(rec) < 0.08  # measured 0.049 mm
+    before = {**hold, "feedforward_hand_force": 0.0, "feedforward_rest_cutoff_hz": 0.2}
+    _, slow = guide(tmp_path / "before", robot_options=REALISTIC,
+                    guide_overrides={"hold": before})  # fmt: skip
+    assert _spring_back_mm(slow) > 0.09  # measured 0.116 mm
+
+
 @pytest.mark.slow
 def test_the_hold_is_stable_with_the_arm_stretched_out(tmp_path: Path) -> None:
     """The 200 mm push along +x ends with the elbow stretched (A4 -37 deg, sigma_min 0.10),
@@ -164,13 +212,7 @@ def test_the_hold_is_stable_with_the_arm_stretched_out(tmp_path: Path) -> None:
     ring dies out: measured 0.057 mm peak to peak just after the release, 0.013 mm in the run's
     last 0.25 s. Negative control: the first-order 2 Hz low-pass shipped before passes 0.35 of
     the mode's motion with 69 deg of lag, and the ring grows, 0.272 to 0.346 mm."""
-    from hgcli.calibration import arm
-    from hgcli.calibration.hold import Bench
-    from hgcli.config import guide_config_path
-
-    guide_cfg = session.load_guide_config(guide_config_path("ft"))
-    bench = Bench("sim", "ft", session.load_tool("default"), REALISTIC, {}, seed=0)
-    hold = arm.identify(bench, guide_cfg, {"twin": {"fixture": True}}).hold_values()
+    hold = _seed0_identified()
     summary, rec = guide(tmp_path / "shipped", scenario="push-x", robot_options=REALISTIC,
                          guide_overrides={"hold": hold})  # fmt: skip
     assert summary["reason"] == "scenario complete"
