@@ -339,7 +339,7 @@ class HoldConfig(Strict):
         2.0, gt=0.0, le=50.0, description="low-pass while guided [Hz]"
     )
     feedforward_rest_cutoff_hz: float = Field(
-        10.0, gt=0.0, le=50.0, description="low-pass while nothing moves [Hz]"
+        2.0, gt=0.0, le=50.0, description="low-pass while nothing moves [Hz]"
     )
     feedforward_hand_force: float = Field(
         0.5, ge=0.0,

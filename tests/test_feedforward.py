@@ -16,7 +16,7 @@ from hgcli.core.spatial import Wrench
 from hgcli.robot_model import read_limits
 
 HOME = np.deg2rad([0.0, 30.0, 0.0, -90.0, 0.0, 60.0, 0.0])
-FF = FeedforwardParams(np.full(7, 1e4), cutoff_hz=2.0, rest_cutoff_hz=10.0, hand_force=0.5)
+FF = FeedforwardParams(np.full(7, 1e4), cutoff_hz=2.0, rest_cutoff_hz=2.0, hand_force=0.5)
 
 
 @pytest.fixture(scope="module")
@@ -53,48 +53,53 @@ def _reading(kin, tool, hand_sensor: np.ndarray) -> tuple[np.ndarray, np.ndarray
     return unbiased, hand
 
 
-def test_at_rest_with_no_hand_the_target_is_the_tools_weight(kinematics, params) -> None:
+def test_at_rest_a_force_that_is_no_hand_feeds_forward_the_weight_alone(
+    kinematics, params
+) -> None:
     kin = kinematics.compute(HOME)
     tool = params.tool
     g = compensation.tool_gravity_wrench_in_sensor(kin.R_base_sensor, tool).as_array()
-    small = np.array([0.3, -0.1, 0.2])  # 0.37 N: a bias's drift, not a hand
-    w, hand = _reading(kin, tool, small)
-    ff, _ = controller.feedforward(g, w, hand, kin, False, FF, 1e-3)
-    np.testing.assert_allclose(ff, g, atol=1e-12)  # already there: it stays
-    # Moving, the same reading is the target: the filter steps towards it by alpha(2 Hz)
-    ff, _ = controller.feedforward(g, w, hand, kin, True, FF, 1e-3)
-    alpha = 1.0 - np.exp(-2.0 * np.pi * 2.0 * 1e-3)
-    np.testing.assert_allclose(ff, g + alpha * (w - g), atol=1e-12)
-    # A hand of 2 N at rest: all of it, at the 10 Hz cutoff
-    w2, hand2 = _reading(kin, tool, np.array([0.0, 2.0, 0.0]))
-    ff, _ = controller.feedforward(g, w2, hand2, kin, False, FF, 1e-3)
-    alpha = 1.0 - np.exp(-2.0 * np.pi * 10.0 * 1e-3)
-    np.testing.assert_allclose(ff, g + alpha * (w2 - g), atol=1e-12)
-    # Negative control: f0 = 0 takes the small force too
-    ff, _ = controller.feedforward(g, w, hand, kin, False, replace(FF, hand_force=0.0), 1e-3)
-    np.testing.assert_allclose(ff, g + alpha * (w - g), atol=1e-12)
-    assert np.abs(ff - g).max() > 1e-3
+    filtered = g + np.array([1.0, -2.0, 0.5, 0.01, 0.02, -0.03])  # what the low-pass holds
+    small, hand_small = _reading(kin, tool, np.array([0.3, -0.1, 0.2]))  # 0.37 N: no hand
+    half, hand_half = _reading(kin, tool, np.array([0.0, 0.75, 0.0]))  # s = 0.5
+    full, hand_full = _reading(kin, tool, np.array([0.0, 2.0, 0.0]))  # a hand
+    np.testing.assert_allclose(
+        controller.fed_forward(filtered, small, hand_small, False, FF), g, atol=1e-12
+    )
+    np.testing.assert_allclose(
+        controller.fed_forward(filtered, half, hand_half, False, FF),
+        g + 0.5 * (filtered - g), atol=1e-12,
+    )  # fmt: skip
+    assert controller.fed_forward(filtered, full, hand_full, False, FF) is filtered
+    # Moving, or with eq. (F1) off (the negative control): the low-passed wrench as it is
+    assert controller.fed_forward(filtered, small, hand_small, True, FF) is filtered
+    off = replace(FF, hand_force=0.0)
+    assert controller.fed_forward(filtered, small, hand_small, False, off) is filtered
+    # stage 7's low-pass itself is eq. (F1)'s neither way: it follows the reading at 2 Hz
+    ff, deflected = controller.feedforward(filtered, small, hand_small, kin, False, FF, 1e-3)
+    alpha = 1.0 - np.exp(-2.0 * np.pi * FF.rest_cutoff_hz * 1e-3)
+    np.testing.assert_allclose(ff, filtered + alpha * (small - filtered), atol=1e-12)
+    np.testing.assert_allclose(deflected, controller.deflection(kin, g, FF.joint_stiffness),
+                               atol=1e-12)  # fmt: skip
 
 
 @given(st.lists(st.floats(-1.0, 1.0), min_size=7, max_size=7),
-       st.lists(st.floats(-0.28, 0.28), min_size=3, max_size=3))  # fmt: skip
+       st.lists(st.floats(-0.28, 0.28), min_size=3, max_size=3),
+       st.lists(st.floats(-5.0, 5.0), min_size=6, max_size=6))  # fmt: skip
 def test_in_any_pose_a_hand_under_f0_feeds_forward_the_weight_alone(
-    kinematics, params, u: list[float], f: list[float]
+    kinematics, params, u: list[float], f: list[float], held: list[float]
 ) -> None:
     """The gravity compensation's sign in many poses: with the hand under f0 (|f| < 0.49 N),
-    the filter's target is exactly what eq. (1)-(6) call the tool's weight, whatever the
-    sensor's orientation."""
+    the wrench fed forward is exactly what eq. (1)-(6) call the tool's weight, whatever the
+    sensor's orientation and whatever the low-pass holds."""
     limits = read_limits()
     q = limits.q_min + (limits.q_max - limits.q_min) * (0.5 + 0.45 * np.asarray(u))
     kin = kinematics.compute(q)
     tool = params.tool
     w, hand = _reading(kin, tool, np.asarray(f))
     g = compensation.tool_gravity_wrench_in_sensor(kin.R_base_sensor, tool).as_array()
-    # from nothing (the first tick) the filter starts at its target
-    ff, deflected = controller.feedforward(None, w, hand, kin, False, FF, 1e-3)
-    np.testing.assert_allclose(ff, g, atol=1e-9)
-    np.testing.assert_allclose(deflected, controller.deflection(kin, g, FF.joint_stiffness),
-                               atol=1e-12)  # fmt: skip
+    used = controller.fed_forward(w + np.asarray(held), w, hand, False, FF)
+    np.testing.assert_allclose(used, g, atol=1e-9)
 
 
 def test_a_held_pose_ignores_a_force_that_is_no_hand(kinematics, params) -> None:

@@ -161,7 +161,7 @@ class FeedforwardParams:
 
     joint_stiffness: Array
     cutoff_hz: float = 2.0  # [Hz]
-    rest_cutoff_hz: float = 10.0  # [Hz]
+    rest_cutoff_hz: float = 2.0  # [Hz]
     hand_force: float = 0.5  # [N]
 
 

@@ -69,6 +69,7 @@ __all__ = [
     "cap_twist",
     "command_scale",
     "deflection",
+    "fed_forward",
     "feedforward",
     "hand_share",
     "hold_twist",
@@ -165,7 +166,9 @@ def initial_state(
     ff = None
     if params is not None and params.feedforward is not None and wrench_in_sensor is not None:
         ff = _unbiased(wrench_in_sensor, params.tool)
-        q_cmd = q_cmd + deflection(kin, ff, params.feedforward.joint_stiffness)
+        hand = compensation.hand_wrench_in_sensor(wrench_in_sensor, kin.R_base_sensor, params.tool)
+        used = fed_forward(ff, ff, hand.as_array(), False, params.feedforward)
+        q_cmd = q_cmd + deflection(kin, used, params.feedforward.joint_stiffness)
     q_sent = (kin.q if q_commanded is None else np.asarray(q_commanded, dtype=float)).copy()
     return ControlState(
         q_cmd=q_cmd,
@@ -441,15 +444,33 @@ def hand_share(hand_force: float, threshold: float) -> float:
     """Eq. (F1): how much of the hand's wrench the feed-forward takes while nothing moves.
 
     s = clip(|f_h| / f_0 - 1, 0, 1): none at or under f_0 (``threshold``), all of it from
-    2 f_0 on, a ramp between so that the feed-forward never steps. A hand force that small
-    is the sensor's noise and drift or a calibration's residual, not a hand, and a hand that
-    lets go takes its deflection with it: the arm springs back while its last newtons fade in
-    about 25 ms, far faster than a slow low-pass of the measured wrench follows
+    2 f_0 on, a ramp between so that the share never steps with the force. A hand force that
+    small is the sensor's noise and drift or a calibration's residual, not a hand; and a hand
+    that lets go takes its deflection with it: the arm springs back while its last newtons
+    fade in about 25 ms, far faster than a low-pass of the measured wrench follows
     (docs/control.md, "The release"). ``threshold`` 0: s = 1 always.
     """
     if threshold <= 0.0:
         return 1.0
     return min(1.0, max(0.0, hand_force / threshold - 1.0))
+
+
+def fed_forward(
+    filtered: Array, wrench_unbiased: Array, hand: Array, moving: bool, params: FeedforwardParams
+) -> Array:
+    """The wrench whose deflection stage 7 feeds forward: the low-passed one while something
+    moves; at rest, the tool's modelled weight w_g = w - w_h (this tick's reading without the
+    hand) and the share s of eq. (F1) of what the low-pass holds beyond it,
+    w_g + s (w_f - w_g), with s from this tick's hand force: a hand that lets go takes its
+    share with it at once, while the low-pass itself stays as slow as the loop's stability
+    asks."""
+    if moving:
+        return filtered
+    s = hand_share(norm(hand[:3]), params.hand_force)
+    if s >= 1.0:
+        return filtered
+    weight = wrench_unbiased - hand
+    return weight + s * (filtered - weight)
 
 
 def feedforward(
@@ -463,13 +484,11 @@ def feedforward(
 ) -> tuple[Array, Array]:
     """Stage 7: low-pass the wrench, and the joint deflection it causes, K^-1 J^T w.
 
-    A first-order filter, w_f += (1 - exp(-2 pi f_c dt)) (w_t - w_f), with f_c the guided
-    cutoff while something moves and the rest cutoff otherwise. The guided one is slow: the
-    tool's inertial reaction is in the reading, and cancelling it through the loop's delay
-    would ring the arm's lowest mode. While something moves the target w_t is the measured
-    wrench; while nothing moves it is the tool's modelled weight and the share s of eq. (F1)
-    of the hand's wrench, w_t = w - (1 - s) w_h: with the hand off, nothing of the sensor's
-    noise or drift, nor of the arm's ringing, reaches a held pose.
+    A first-order filter, w_f += (1 - exp(-2 pi f_c dt)) (w - w_f), with f_c the guided cutoff
+    while something moves and the rest cutoff otherwise. Both are slow: the tool's inertial
+    reaction is in the reading, and cancelling it through the loop's delay and the hand's
+    compliance would ring the arm. The deflection fed forward is that of :func:`fed_forward`
+    (at rest, eq. (F1)).
 
     Args:
         filtered: the filtered wrench of the previous tick (``None``: start from this one).
@@ -484,14 +503,11 @@ def feedforward(
     Returns:
         The filtered wrench and the deflection [rad] to subtract from the command.
     """
-    if moving:
-        cutoff, target = params.cutoff_hz, wrench_unbiased
-    else:
-        s = hand_share(norm(hand[:3]), params.hand_force)
-        cutoff, target = params.rest_cutoff_hz, wrench_unbiased - (1.0 - s) * hand
+    cutoff = params.cutoff_hz if moving else params.rest_cutoff_hz
     alpha = 1.0 - np.exp(-2.0 * np.pi * cutoff * dt)
-    ff = target if filtered is None else filtered + alpha * (target - filtered)
-    return ff, deflection(kin, ff, params.joint_stiffness)
+    ff = wrench_unbiased if filtered is None else filtered + alpha * (wrench_unbiased - filtered)
+    used = fed_forward(ff, wrench_unbiased, hand, moving, params)
+    return ff, deflection(kin, used, params.joint_stiffness)
 
 
 def servo_lag(qdot: Array, params: ServoLagParams) -> Array:

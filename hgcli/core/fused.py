@@ -949,38 +949,37 @@ def step_kernel(
         out[S_FF + i] = S[S_FF + i]
     out[S_HASFF] = S[S_HASFF]
     if P[P_FF] != 0.0:
-        # controller.feedforward: the measured wrench while moving; at rest the tool's weight
-        # and the hand's share of eq. (F1), w - (1 - s) w_h
-        keep = 0.0
-        if translating or rotating:
-            cutoff = P[P_FFCUT]
-        else:
-            cutoff = P[P_FFREST]
-            share = 1.0
-            if P[P_FFHAND] > 0.0:
-                h = math.sqrt(hf[0] * hf[0] + hf[1] * hf[1] + hf[2] * hf[2])
-                share = min(1.0, max(0.0, h / P[P_FFHAND] - 1.0))
-            keep = 1.0 - share
+        cutoff = P[P_FFCUT] if (translating or rotating) else P[P_FFREST]
         alpha = 1.0 - math.exp(-2.0 * math.pi * cutoff * dt)
         ff = out[S_FF : S_FF + 6]
+        now = np.empty(6)
         for i in range(3):
-            now_f = force[i] - P[P_FBIAS + i]
-            now_t = torque[i] - P[P_TBIAS + i]
-            if keep != 0.0:
-                now_f = now_f - keep * hf[i]
-                now_t = now_t - keep * ht[i]
+            now[i] = force[i] - P[P_FBIAS + i]
+            now[3 + i] = torque[i] - P[P_TBIAS + i]
+        for i in range(6):
             if S[S_HASFF] == 0.0:
-                ff[i] = now_f
-                ff[3 + i] = now_t
+                ff[i] = now[i]
             else:
-                ff[i] = S[S_FF + i] + alpha * (now_f - S[S_FF + i])
-                ff[3 + i] = S[S_FF + 3 + i] + alpha * (now_t - S[S_FF + 3 + i])
+                ff[i] = S[S_FF + i] + alpha * (now[i] - S[S_FF + i])
         out[S_HASFF] = 1.0
+        # controller.fed_forward: at rest the tool's weight and eq. (F1)'s share beyond it
+        used = np.empty(6)
+        for i in range(6):
+            used[i] = ff[i]
+        if not (translating or rotating) and P[P_FFHAND] > 0.0:
+            h = math.sqrt(hf[0] * hf[0] + hf[1] * hf[1] + hf[2] * hf[2])
+            share = min(1.0, max(0.0, h / P[P_FFHAND] - 1.0))
+            if share < 1.0:
+                for i in range(3):
+                    g = now[i] - hf[i]
+                    used[i] = g + share * (ff[i] - g)
+                    g = now[3 + i] - ht[i]
+                    used[3 + i] = g + share * (ff[3 + i] - g)
         # controller.deflection: (J^T [R f; R tau - (p_tcp - p_s) x R f]) / K, measured J
         wf = np.empty(3)
         wt = np.empty(3)
-        _matvec(R_s, ff[:3], wf)
-        _matvec(R_s, ff[3:], wt)
+        _matvec(R_s, used[:3], wf)
+        _matvec(R_s, used[3:], wt)
         off = np.empty(3)
         for i in range(3):
             off[i] = p_tcp[i] - p_s[i]
