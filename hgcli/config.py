@@ -336,7 +336,7 @@ class HoldConfig(Strict):
         return self
 
     feedforward_cutoff_hz: float = Field(
-        2.0, gt=0.0, le=50.0, description="low-pass while guided [Hz]"
+        3.0, gt=0.0, le=50.0, description="low-pass while guided [Hz]"
     )
     feedforward_rest_cutoff_hz: float = Field(
         2.0, gt=0.0, le=50.0, description="low-pass while nothing moves [Hz]"

@@ -160,7 +160,7 @@ class FeedforwardParams:
     """
 
     joint_stiffness: Array
-    cutoff_hz: float = 2.0  # [Hz]
+    cutoff_hz: float = 3.0  # [Hz]
     rest_cutoff_hz: float = 2.0  # [Hz]
     hand_force: float = 0.5  # [N]
 
