@@ -344,8 +344,8 @@ class HoldConfig(Strict):
     feedforward_hand_force: float = Field(
         0.5, ge=0.0,
         description="[N] while nothing moves, a hand force at or under this is no hand: the "
-                    "feed-forward takes the tool's modelled weight only (all of the hand from "
-                    "twice this on); 0: the measured wrench always",
+                    "feed-forward takes the tool's modelled weight only (all of the low-passed "
+                    "wrench from twice this on, eq. (F1)); 0: the low-passed wrench always",
     )
 
 

@@ -154,9 +154,9 @@ class FeedforwardParams:
         joint_stiffness: K [N·m/rad], one entry per joint.
         cutoff_hz: low-pass of the wrench while something moves [Hz].
         rest_cutoff_hz: the same while the admittance twist is zero [Hz].
-        hand_force: while nothing moves, a hand force [N] at or under this is no hand: the
-            feed-forward's wrench goes to the tool's modelled weight (eq. (F1)); 0: the
-            measured wrench always.
+        hand_force: f_0 of eq. (F1) [N]: while nothing moves, a hand force at or under it is
+            no hand, and the deflection fed forward is the tool's modelled weight's alone
+            (all of the low-passed wrench from 2 f_0 on); 0: the low-passed wrench always.
     """
 
     joint_stiffness: Array
