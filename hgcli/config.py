@@ -336,13 +336,13 @@ class HoldConfig(Strict):
         return self
 
     feedforward_cutoff_hz: float = Field(
-        3.0, gt=0.0, le=50.0, description="low-pass while guided [Hz]"
+        2.0, gt=0.0, le=50.0, description="low-pass while guided [Hz]"
     )
     feedforward_rest_cutoff_hz: float = Field(
-        2.0, gt=0.0, le=50.0, description="low-pass while nothing moves [Hz]"
+        0.2, gt=0.0, le=50.0, description="low-pass while nothing moves [Hz]"
     )
     feedforward_hand_force: float = Field(
-        0.5, ge=0.0,
+        0.0, ge=0.0,
         description="[N] while nothing moves, a hand force at or under this is no hand: the "
                     "feed-forward takes the tool's modelled weight only (all of the low-passed "
                     "wrench from twice this on, eq. (F1)); 0: the low-passed wrench always",

@@ -183,25 +183,31 @@ def _spring_back_mm(rec) -> float:  # type: ignore[no-untyped-def]
     return float(np.linalg.norm(p[after][:, cross] - p[before, cross], axis=1).max())
 
 
+#: Eq. (F1) on, with the cutoffs it was measured with (docs/control.md, "The release"): off as
+#: shipped, since it jolts a stiff servo at the release.
+RELEASE = {"feedforward_hand_force": 0.5, "feedforward_rest_cutoff_hz": 2.0,
+           "feedforward_cutoff_hz": 3.0}
+
+
 @pytest.mark.slow
 def test_a_hand_that_lets_go_takes_its_deflection_with_it(tmp_path: Path) -> None:
     """The paper push on seed 0's identified twin: the hand's last 2.3 N fade in about 25 ms,
-    and the arm springs back from the deflection they caused. At rest the feed-forward takes
-    the tool's weight and, by eq. (F1), none of the hand once its force is under 0.5 N: the
-    true TCP moves 0.053 mm across the push in the second after the release. Negative
-    control: eq. (F1) off and the measured wrench low-passed at 0.2 Hz at rest, as shipped
-    before, which keeps compensating the hand that has gone for seconds: 0.119 mm (0.266
-    against 0.153 mm on the push along -y)."""
+    and the arm springs back from the deflection they caused. With eq. (F1) on, at rest the
+    feed-forward takes the tool's weight and none of the hand once its force is under 0.5 N:
+    the true TCP moves 0.053 mm across the push in the second after the release. Negative
+    control: the feed-forward as shipped (eq. (F1) off, the measured wrench low-passed at
+    0.2 Hz at rest), which keeps compensating the hand that has gone for seconds: 0.116 mm
+    (0.262 against 0.153 mm on the push along -y)."""
     hold = _seed0_identified()
-    summary, rec = guide(tmp_path / "shipped", robot_options=REALISTIC,
-                         guide_overrides={"hold": hold})  # fmt: skip
+    summary, rec = guide(tmp_path / "f1", robot_options=REALISTIC,
+                         guide_overrides={"hold": {**hold, **RELEASE}})  # fmt: skip
     assert summary["reason"] == "scenario complete"
     assert rec.meta["guide"]["hold"]["feedforward_hand_force"] == 0.5
     assert _spring_back_mm(rec) < 0.08  # measured 0.053 mm
-    before = {**hold, "feedforward_hand_force": 0.0, "feedforward_rest_cutoff_hz": 0.2}
-    _, slow = guide(tmp_path / "before", robot_options=REALISTIC,
-                    guide_overrides={"hold": before})  # fmt: skip
-    assert _spring_back_mm(slow) > 0.09  # measured 0.119 mm
+    _, slow = guide(tmp_path / "shipped", robot_options=REALISTIC,
+                    guide_overrides={"hold": hold})  # fmt: skip
+    assert slow.meta["guide"]["hold"]["feedforward_hand_force"] == 0.0
+    assert _spring_back_mm(slow) > 0.09  # measured 0.116 mm
 
 
 @pytest.mark.slow

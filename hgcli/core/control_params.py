@@ -160,9 +160,9 @@ class FeedforwardParams:
     """
 
     joint_stiffness: Array
-    cutoff_hz: float = 3.0  # [Hz]
-    rest_cutoff_hz: float = 2.0  # [Hz]
-    hand_force: float = 0.5  # [N]
+    cutoff_hz: float = 2.0  # [Hz]
+    rest_cutoff_hz: float = 0.2  # [Hz]
+    hand_force: float = 0.0  # [N]
 
 
 @dataclass(frozen=True)
