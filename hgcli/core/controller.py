@@ -463,7 +463,8 @@ def fed_forward(
     hand) and the share s of eq. (F1) of what the low-pass holds beyond it,
     w_g + s (w_f - w_g), with s from this tick's hand force: a hand that lets go takes its
     share with it at once, while the low-pass itself stays as slow as the loop's stability
-    asks."""
+    asks. At once is also its fault: a stiff servo follows the step and jolts, so it is off
+    as shipped (``hand_force`` 0; docs/control.md, "The release")."""
     if moving:
         return filtered
     s = hand_share(norm(hand[:3]), params.hand_force)
