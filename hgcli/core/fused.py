@@ -73,7 +73,7 @@ P_FBCMD = 58  # 1: the hold feedback is the command's pose (step_flange_kernel)
 P_LAG = 59  # 1: servo-lag feed-forward on, eq. (S4)
 P_LAGV = 60  # its smoothing speed [rad/s]
 P_RINERT = 61  # the rotation's inertia i of eq. (13) [kg·m²], 0: eq. (19) as is
-P_FFHAND = 62  # the hand force f_0 of eq. (F1) [N], 0: the measured wrench always
+P_FFHAND = 62  # the hand force f_0 of eq. (F1) [N], 0: the low-passed wrench always
 P_JOINTS = 63  # then q_min, q_max, qdot_max, joint_stiffness, lag coulomb, lag velocity: n each
 
 # -- state layout: S[...] (ControlState), n-sized blocks after the fixed part ---------------
@@ -952,28 +952,27 @@ def step_kernel(
         cutoff = P[P_FFCUT] if (translating or rotating) else P[P_FFREST]
         alpha = 1.0 - math.exp(-2.0 * math.pi * cutoff * dt)
         ff = out[S_FF : S_FF + 6]
-        now = np.empty(6)
         for i in range(3):
-            now[i] = force[i] - P[P_FBIAS + i]
-            now[3 + i] = torque[i] - P[P_TBIAS + i]
-        for i in range(6):
+            now_f = force[i] - P[P_FBIAS + i]
+            now_t = torque[i] - P[P_TBIAS + i]
             if S[S_HASFF] == 0.0:
-                ff[i] = now[i]
+                ff[i] = now_f
+                ff[3 + i] = now_t
             else:
-                ff[i] = S[S_FF + i] + alpha * (now[i] - S[S_FF + i])
+                ff[i] = S[S_FF + i] + alpha * (now_f - S[S_FF + i])
+                ff[3 + i] = S[S_FF + 3 + i] + alpha * (now_t - S[S_FF + 3 + i])
         out[S_HASFF] = 1.0
         # controller.fed_forward: at rest the tool's weight and eq. (F1)'s share beyond it
-        used = np.empty(6)
-        for i in range(6):
-            used[i] = ff[i]
+        used = ff
         if not (translating or rotating) and P[P_FFHAND] > 0.0:
             h = math.sqrt(hf[0] * hf[0] + hf[1] * hf[1] + hf[2] * hf[2])
             share = min(1.0, max(0.0, h / P[P_FFHAND] - 1.0))
             if share < 1.0:
-                for i in range(3):
-                    g = now[i] - hf[i]
+                used = np.empty(6)
+                for i in range(3):  # the weight w_g = w - w_h, as controller.fed_forward
+                    g = (force[i] - P[P_FBIAS + i]) - hf[i]
                     used[i] = g + share * (ff[i] - g)
-                    g = now[3 + i] - ht[i]
+                    g = (torque[i] - P[P_TBIAS + i]) - ht[i]
                     used[3 + i] = g + share * (ff[3 + i] - g)
         # controller.deflection: (J^T [R f; R tau - (p_tcp - p_s) x R f]) / K, measured J
         wf = np.empty(3)
